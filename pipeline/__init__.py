@@ -1,0 +1,20 @@
+"""ttm-pipe: temporal task models from bimanual human demonstrations.
+
+The package learns which actions of a task come before, during or after which others
+(symbolic temporal task constraints) and by how many seconds (subsymbolic constraints)
+from recorded demonstrations. See README.md for the command line and ``DESIGN.md`` of the
+project for the method.
+"""
+
+from pipeline.io.keypoints import read_keypoints
+from pipeline.stages.extract import ExtractOptions, ExtractResult, extract
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ExtractOptions",
+    "ExtractResult",
+    "__version__",
+    "extract",
+    "read_keypoints",
+]

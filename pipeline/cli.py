@@ -1,0 +1,125 @@
+"""The ``ttm-pipe`` command line: parses options and calls a stage, nothing more.
+
+Errors a user can cause (:class:`~pipeline.errors.PipelineError`) are turned into one
+``error: ...`` line on stderr and their exit status here, in one place; ``--debug``
+shows the traceback instead. Any other exception is a bug: exit 1 with the traceback.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, ParamSpec, TypeVar
+
+import typer
+from rich.markup import escape
+
+from pipeline import __version__
+from pipeline.errors import PipelineError
+from pipeline.io.messages import DEFAULT_TOPIC
+from pipeline.stages.extract import ExtractOptions, extract
+from pipeline.stages.progress import stderr
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(
+    name="ttm-pipe",
+    help="Learn temporal task models from recorded bimanual demonstrations.",
+    rich_markup_mode="rich",
+    no_args_is_help=True,
+    pretty_exceptions_show_locals=False,
+)
+
+P = ParamSpec("P")
+R = TypeVar("R")
+
+
+class _State:
+    debug = False
+
+
+def _handle_errors(command: Callable[P, R]) -> Callable[P, R]:
+    """Report a PipelineError as one line and its exit status (or re-raise with --debug)."""
+
+    @functools.wraps(command)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        try:
+            return command(*args, **kwargs)
+        except PipelineError as err:
+            if _State.debug:
+                raise
+            stderr.print(f"[bold red]error:[/] {escape(str(err))}", soft_wrap=True)
+            raise typer.Exit(err.exit_code) from None
+
+    return wrapper
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"ttm-pipe {__version__}")
+        raise typer.Exit
+
+
+@app.callback()
+def _main(
+    debug: Annotated[
+        bool, typer.Option("--debug", help="Show the traceback of an error.")
+    ] = False,
+    version: Annotated[  # noqa: ARG001 - handled by its callback
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Show the version."),
+    ] = False,
+) -> None:
+    """Learn temporal task models from recorded bimanual demonstrations."""
+    _State.debug = debug
+
+
+@app.command("extract")
+@_handle_errors
+def extract_command(
+    sources: Annotated[
+        list[Path],
+        typer.Argument(
+            help="Recordings or directories: MCAP, ROS 1/2 bags, CSV or KIT JSON labels.",
+            show_default=False,
+        ),
+    ],
+    output: Annotated[
+        Path, typer.Option("--output", "-o", help="The keypoint table to write (.parquet).")
+    ],
+    topic: Annotated[
+        str, typer.Option(help="Annotation topic in ROS and MCAP recordings.")
+    ] = DEFAULT_TOPIC,
+    fps: Annotated[
+        float, typer.Option(help="Frame rate of KIT Bimanual Actions label files.")
+    ] = 30.0,
+    skip_invalid: Annotated[
+        bool,
+        typer.Option(
+            "--skip-invalid",
+            help="Leave bad records out and list them in <out>.rejected.parquet.",
+        ),
+    ] = False,
+) -> None:
+    """Read annotated recordings into a keypoint table, one row per action observation."""
+    result = extract(
+        sources,
+        output,
+        ExtractOptions(topic=topic, fps=fps, skip_invalid=skip_invalid),
+        show_progress=True,
+    )
+    stderr.print(
+        f"extract: {result.rows} observations of {result.demos} demonstrations "
+        f"from {result.recordings} recordings -> {escape(str(result.output))}"
+    )
+    if result.rejected_output is not None:
+        stderr.print(
+            f"extract: skipped {len(result.rejected)} invalid records -> "
+            f"{escape(str(result.rejected_output))}"
+        )
+
+
+def main() -> None:
+    """Entry point of the ``ttm-pipe`` console script."""
+    app()

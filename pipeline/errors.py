@@ -1,0 +1,69 @@
+"""The one error hierarchy of ttm-pipe.
+
+Every error a user can cause derives from :class:`PipelineError` and carries the exit
+status the command line returns for it. Errors caused by an input name the file, the
+record inside it (a line, or a topic and log time) and the reason, and build their
+message from these fields, so that callers can also read them programmatically.
+
+Exit statuses (documented in the README):
+
+* 0: success;
+* 1: a bug (an exception that is not a :class:`PipelineError`), printed with traceback;
+* 2: bad input or bad usage (:class:`InputError`, :class:`UsageError`);
+* 3: an output could not be written (:class:`OutputError`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = [
+    "InputError",
+    "OutputError",
+    "PipelineError",
+    "UsageError",
+]
+
+
+class PipelineError(Exception):
+    """Base of every error a user can cause; ``exit_code`` is the CLI's exit status."""
+
+    exit_code: int = 2
+
+
+class UsageError(PipelineError):
+    """Options that do not fit together, or a request the stage cannot serve."""
+
+
+class InputError(PipelineError):
+    """An input file, or a record in it, is missing, unreadable or invalid.
+
+    Args:
+        path: The file (or bag directory) at fault.
+        reason: What is wrong, in a few words.
+        record: Where in the file: ``"line 12"``, ``"/topic @ 1700000000000000000"``;
+            ``None`` when the file as a whole is at fault.
+    """
+
+    def __init__(self, path: Path | str, reason: str, record: str | None = None) -> None:
+        self.path = Path(path)
+        self.reason = reason
+        self.record = record
+        super().__init__(self.message)
+
+    @property
+    def message(self) -> str:
+        """One line: ``path: record: reason``."""
+        where = f"{self.path}: {self.record}" if self.record else str(self.path)
+        return f"{where}: {self.reason}"
+
+
+class OutputError(PipelineError):
+    """An output could not be written (the previous artefact, if any, is intact)."""
+
+    exit_code = 3
+
+    def __init__(self, path: Path | str, reason: str) -> None:
+        self.path = Path(path)
+        self.reason = reason
+        super().__init__(f"{self.path}: cannot write: {reason}")

@@ -1,0 +1,31 @@
+"""Where the contracts of ``schemas/`` are found, and loading them.
+
+The contracts live at the top of the repository so that other tools can read them. An
+installed wheel carries a copy in ``pipeline/_schemas``; an editable install or a source
+checkout reads the repository's own folder.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+__all__ = ["load_json_contract", "schemas_dir"]
+
+
+@cache
+def schemas_dir() -> Path:
+    """Return the folder that holds the contracts (``schemas/``)."""
+    here = Path(__file__).resolve().parent.parent
+    packaged = here / "_schemas"
+    return packaged if packaged.is_dir() else here.parent / "schemas"
+
+
+@cache
+def load_json_contract(name: str) -> dict[str, Any]:
+    """Return the parsed JSON contract ``schemas/<name>``."""
+    with (schemas_dir() / name).open(encoding="utf-8") as stream:
+        data: dict[str, Any] = json.load(stream)
+    return data

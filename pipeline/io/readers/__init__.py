@@ -1,0 +1,149 @@
+"""Recording readers, chosen per recording by its content.
+
+:func:`discover` turns the sources a user names (files and directories) into
+recordings; :func:`reader_for` looks at each one, like ``mcap.reader.make_reader``
+does, and picks its reader from :data:`READERS`:
+
+========================================  =========================================
+content                                   reader
+========================================  =========================================
+ROS 2 bag directory (``metadata.yaml``)   ``ros`` (rosbags)
+ROS 1 bag (``#ROSBAG V2.0`` magic)        ``ros`` (rosbags)
+SQLite file (a ROS 2 ``.db3``)            ``ros`` (rosbags)
+MCAP, profile ``ros2`` or CDR channels    ``ros`` (rosbags)
+MCAP, JSON-encoded channels               ``mcap-json`` (mcap)
+``*.csv``                                 ``csv``
+``*.json``                                ``bimacs`` (KIT Bimanual Actions labels)
+========================================  =========================================
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Final
+
+from mcap.reader import make_reader
+
+from pipeline.errors import InputError
+from pipeline.io.readers.base import ReadOptions, Reader, Recording, library_errors
+from pipeline.io.readers.bimacs import BimacsReader
+from pipeline.io.readers.csv_labels import CsvReader
+from pipeline.io.readers.mcap_json import McapJsonReader
+from pipeline.io.readers.ros import RosReader
+
+__all__ = [
+    "READERS",
+    "RECORDING_SUFFIXES",
+    "ReadOptions",
+    "Reader",
+    "Recording",
+    "discover",
+    "reader_for",
+]
+
+READERS: Final[dict[str, Reader]] = {
+    reader.name: reader for reader in (RosReader(), McapJsonReader(), CsvReader(), BimacsReader())
+}
+RECORDING_SUFFIXES: Final = frozenset({".bag", ".mcap", ".db3", ".csv", ".json"})
+
+_MCAP_MAGIC: Final = b"\x89MCAP0\r\n"
+_ROS1_MAGIC: Final = b"#ROSBAG V2.0\n"
+_SQLITE_MAGIC: Final = b"SQLite format 3\x00"
+_ROS2_BAG_METADATA: Final = "metadata.yaml"
+
+
+def _is_ros2_bag(path: Path) -> bool:
+    return path.is_dir() and (path / _ROS2_BAG_METADATA).is_file()
+
+
+def discover(sources: Sequence[Path]) -> list[Recording]:
+    """Return the recordings in ``sources``, each once, in a deterministic order.
+
+    A file is one recording. A ROS 2 bag directory is one recording (its storage files
+    are not read again on their own). Any other directory is searched recursively for
+    files with a recording suffix (:data:`RECORDING_SUFFIXES`), in sorted order;
+    hidden files and folders are skipped.
+
+    Raises:
+        InputError: A source does not exist, or a directory holds no recording.
+    """
+    found: dict[Path, Recording] = {}
+    for source in sources:
+        if not source.exists():
+            raise InputError(source, "no such file or directory")
+        if source.is_file() or _is_ros2_bag(source):
+            recordings = [Recording(source, source.parent)]
+        else:
+            recordings = list(_search(source))
+            if not recordings:
+                suffixes = ", ".join(sorted(RECORDING_SUFFIXES))
+                msg = f"no recordings found (searched for ROS 2 bags and {suffixes} files)"
+                raise InputError(source, msg)
+        for recording in recordings:
+            found.setdefault(recording.path.resolve(), recording)
+    return list(found.values())
+
+
+def _search(root: Path) -> Iterator[Recording]:
+    for dirpath, dirnames, filenames in os.walk(root):
+        here = Path(dirpath)
+        # Sorting in place makes os.walk descend in a deterministic order.
+        dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
+        bags = [d for d in dirnames if _is_ros2_bag(here / d)]
+        dirnames[:] = [d for d in dirnames if d not in bags]
+        entries = [here / d for d in bags] + [
+            here / f
+            for f in filenames
+            if not f.startswith(".") and Path(f).suffix.lower() in RECORDING_SUFFIXES
+        ]
+        for path in sorted(entries):
+            yield Recording(path, root)
+
+
+def reader_for(path: Path) -> Reader:
+    """Pick the reader of a recording by its content.
+
+    Raises:
+        InputError: The content is of no supported kind.
+    """
+    if path.is_dir():
+        if _is_ros2_bag(path):
+            return READERS["ros"]
+        raise InputError(path, f"a directory without {_ROS2_BAG_METADATA} is not a ROS 2 bag")
+    try:
+        with path.open("rb") as stream:
+            head = stream.read(16)
+    except OSError as err:
+        raise InputError(path, f"cannot read: {err.strerror or err}") from err
+    if head.startswith(_MCAP_MAGIC):
+        return READERS[_mcap_kind(path)]
+    if head.startswith((_ROS1_MAGIC, _SQLITE_MAGIC)):
+        return READERS["ros"]
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        return READERS["csv"]
+    if suffix == ".json":
+        return READERS["bimacs"]
+    msg = "not a recording ttm-pipe can read (MCAP, ROS 1 or ROS 2 bag, CSV or KIT JSON labels)"
+    raise InputError(path, msg)
+
+
+def _mcap_kind(path: Path) -> str:
+    """Return ``ros`` or ``mcap-json`` from an MCAP file's profile and encodings."""
+    with path.open("rb") as stream, library_errors(path):
+        reader = make_reader(stream)
+        profile = reader.get_header().profile
+        summary = reader.get_summary() if profile != "ros2" else None
+    if profile == "ros2":
+        return "ros"
+    encodings = {c.message_encoding for c in summary.channels.values()} if summary else set()
+    if "cdr" in encodings and "json" not in encodings:
+        return "ros"
+    if "json" in encodings or not encodings:
+        # No summary (a truncated file) and no ROS profile: the JSON reader reports it.
+        return "mcap-json"
+    listed = ", ".join(sorted(encodings))
+    msg = f"MCAP profile {profile!r} with message encodings {listed}: expected ros2 or json"
+    raise InputError(path, msg)

@@ -1,0 +1,82 @@
+"""The reader protocol, the recordings it reads, and the options it takes."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+from pipeline.errors import InputError, PipelineError
+from pipeline.io.messages import DEFAULT_TOPIC
+from pipeline.io.records import Record
+
+__all__ = ["ReadOptions", "Reader", "Recording", "library_errors"]
+
+
+@dataclass(frozen=True, slots=True)
+class Recording:
+    """One recording to read: a file, or a ROS 2 bag directory.
+
+    Attributes:
+        path: The file or bag directory.
+        root: The directory the user named that contains it (the file's own folder
+            when the user named the file); KIT label files take their demo id from the
+            path relative to it.
+    """
+
+    path: Path
+    root: Path
+
+    @property
+    def name(self) -> str:
+        """The recording's name: the file's stem, or the bag directory's name.
+
+        Messages with an empty demo id take it as their demo id.
+        """
+        return self.path.name if self.path.is_dir() else self.path.stem
+
+
+@dataclass(frozen=True, slots=True)
+class ReadOptions:
+    """Options every reader receives.
+
+    Attributes:
+        topic: The annotation topic in ROS and MCAP recordings.
+        fps: Frame rate of KIT Bimanual Actions label files, frames per second.
+    """
+
+    topic: str = DEFAULT_TOPIC
+    fps: float = 30.0
+
+
+class Reader(Protocol):
+    """Reads labelled segments from one kind of recording."""
+
+    name: str
+
+    def read(self, recording: Recording, options: ReadOptions) -> Iterator[Record]:
+        """Yield every segment of the recording, or a rejection for a bad record.
+
+        Raises:
+            InputError: The recording as a whole cannot be read.
+        """
+        ...
+
+
+@contextlib.contextmanager
+def library_errors(path: Path, what: str = "unreadable recording") -> Iterator[None]:
+    """Turn any failure of a reading library into an :class:`InputError` for ``path``.
+
+    A corrupted or truncated file can make rosbags, mcap or sqlite fail in many ways
+    (struct.error, zstd errors, sqlite3.DatabaseError, KeyError, ...); none of them is
+    a bug of ours, so all become one clear input error. Only library calls go inside.
+    """
+    try:
+        yield
+    except PipelineError:
+        raise
+    except Exception as err:
+        reason = str(err) or type(err).__name__
+        raise InputError(path, f"{what}: {reason}") from err

@@ -1,0 +1,94 @@
+"""ROS recordings through rosbags: ROS 1 bags, ROS 2 bags and ROS 2 MCAP files.
+
+``rosbags.highlevel.AnyReader`` opens ROS 1 bags, ROS 2 bag directories (sqlite3 or
+mcap storage) and bare ROS 2 storage files (``.mcap``, ``.db3``), and builds its
+typestore from the definitions the recording carries; our own typestores are the
+fallback for recordings that carry none.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any, Final
+
+from rosbags.highlevel import AnyReader
+
+from pipeline.errors import InputError
+from pipeline.io.messages import (
+    ACTION_SEGMENT,
+    STRING,
+    ns_from_time,
+    observation_from_json,
+    ros1_typestore,
+    ros2_typestore,
+)
+from pipeline.io.readers.base import ReadOptions, Recording, library_errors
+from pipeline.io.records import Record, Rejected, Segment
+from pipeline.model.actions import Observation
+
+__all__ = ["RosReader"]
+
+_ACCEPTED: Final = (ACTION_SEGMENT, STRING)
+
+
+class RosReader:
+    """Reads ActionSegment or std_msgs/String (JSON form) messages of one topic."""
+
+    name = "ros"
+
+    def read(self, recording: Recording, options: ReadOptions) -> Iterator[Record]:
+        """Yield the segments on ``options.topic``, in log-time order."""
+        path = recording.path
+        is_ros1 = path.suffix == ".bag"
+        fallback = ros1_typestore() if is_ros1 else ros2_typestore()
+        with library_errors(path):
+            reader = AnyReader([path], default_typestore=fallback)
+            reader.open()
+        try:
+            connections = [c for c in reader.connections if c.topic == options.topic]
+            if not connections:
+                topics = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
+                msg = f"no topic {options.topic!r} (topics: {topics}); choose one with --topic"
+                raise InputError(path, msg)
+            for conn in connections:
+                if conn.msgtype not in _ACCEPTED:
+                    msg = (
+                        f"topic {options.topic!r} carries {conn.msgtype}, "
+                        f"expected {' or '.join(_ACCEPTED)}"
+                    )
+                    raise InputError(path, msg)
+            messages = reader.messages(connections=connections)
+            while True:
+                with library_errors(path):
+                    item = next(messages, None)
+                if item is None:
+                    break
+                conn, log_time, raw = item
+                record = f"{conn.topic}@{log_time}"
+                try:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                except Exception as err:  # noqa: BLE001 - any decoding failure is a bad record
+                    yield Rejected(path, record, f"cannot decode {conn.msgtype}: {err}")
+                    continue
+                yield _segment(msg, conn.msgtype, recording, record)
+        finally:
+            with library_errors(path):
+                reader.close()
+
+
+def _segment(msg: Any, msgtype: str, recording: Recording, record: str) -> Record:  # noqa: ANN401 - rosbags builds message classes at run time
+    if msgtype == STRING:
+        try:
+            obs = observation_from_json(msg.data)
+        except ValueError as err:
+            return Rejected(recording.path, record, str(err))
+    else:
+        obs = Observation(
+            demo_id=msg.demo_id,
+            hand=msg.hand,
+            verb=msg.verb,
+            object=msg.object,
+            start_ns=ns_from_time(msg.start.sec, msg.start.nanosec),
+            end_ns=ns_from_time(msg.end.sec, msg.end.nanosec),
+        )
+    return Segment.read(obs, recording.path, record, recording.name)

@@ -1,0 +1,262 @@
+"""Writing demonstrations as recordings, with each format's own writer library.
+
+``sample_logs/``, ``ttm-pipe synth`` and the tests all write recordings through these
+functions, so that what extract reads was made by the real writers: rosbags for ROS 1
+and ROS 2 bags, ``mcap-ros2-support`` for ROS 2 MCAP files, ``mcap`` for JSON MCAP
+files. Annotation messages are logged at the end of their segment, as a live annotator
+would publish them.
+
+The writers take observations as recorded and check nothing, so that tests can write
+invalid records too.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Iterable, Sequence
+from fractions import Fraction
+from pathlib import Path
+from typing import Final, Literal
+
+from mcap.writer import Writer as McapWriter
+from mcap_ros2.writer import Writer as McapRos2Writer
+from rosbags.rosbag1 import Writer as Ros1Writer
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Ros2Writer
+
+from pipeline import __version__
+from pipeline.io.contracts import schemas_dir
+from pipeline.io.messages import (
+    ACTION_SEGMENT,
+    DEFAULT_TOPIC,
+    NS_PER_S,
+    STRING,
+    observation_to_json,
+    ros1_typestore,
+    ros2_typestore,
+    time_from_ns,
+)
+from pipeline.io.readers.bimacs import BIMACS_VERBS, UNKNOWN_VERB, frame_to_ns
+from pipeline.io.readers.csv_labels import CSV_COLUMNS
+from pipeline.model.actions import Observation
+
+__all__ = [
+    "Encoding",
+    "format_seconds",
+    "write_bimacs",
+    "write_csv",
+    "write_mcap_json",
+    "write_mcap_ros2",
+    "write_ros1_bag",
+    "write_ros2_bag",
+]
+
+Encoding = Literal["segment", "string"]
+"""How a ROS recording carries a segment: an ActionSegment, or its JSON in a String."""
+
+_LIBRARY: Final = f"ttm-pipe {__version__}"
+
+
+def _by_log_time(observations: Iterable[Observation]) -> list[Observation]:
+    return sorted(observations, key=lambda o: (o.end_ns, o.start_ns, o.demo_id, o.hand))
+
+
+def _log_time(obs: Observation) -> int:
+    # Bags and MCAP store unsigned log times; clamp for (test) segments before 1970.
+    return max(obs.end_ns, 0)
+
+
+def _ros_message(obs: Observation, encoding: Encoding, *, ros1: bool) -> tuple[str, object]:
+    store = ros1_typestore() if ros1 else ros2_typestore()
+    if encoding == "string":
+        return STRING, store.types[STRING](data=observation_to_json(obs))
+    time = store.types["builtin_interfaces/msg/Time"]
+    return ACTION_SEGMENT, store.types[ACTION_SEGMENT](
+        demo_id=obs.demo_id,
+        hand=obs.hand,
+        verb=obs.verb,
+        object=obs.object,
+        start=time(*time_from_ns(obs.start_ns)),
+        end=time(*time_from_ns(obs.end_ns)),
+    )
+
+
+def write_ros2_bag(
+    path: Path,
+    observations: Iterable[Observation],
+    *,
+    storage: Literal["sqlite3", "mcap"] = "sqlite3",
+    encoding: Encoding = "segment",
+    topic: str = DEFAULT_TOPIC,
+) -> None:
+    """Write a ROS 2 bag directory with rosbags (``path`` must not exist)."""
+    store = ros2_typestore()
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    with Ros2Writer(path, version=Ros2Writer.VERSION_LATEST, storage_plugin=plugin) as writer:
+        msgtype = STRING if encoding == "string" else ACTION_SEGMENT
+        conn = writer.add_connection(topic, msgtype, typestore=store)
+        for obs in _by_log_time(observations):
+            _, msg = _ros_message(obs, encoding, ros1=False)
+            writer.write(conn, _log_time(obs), store.serialize_cdr(msg, msgtype))
+
+
+def write_ros1_bag(
+    path: Path,
+    observations: Iterable[Observation],
+    *,
+    encoding: Encoding = "segment",
+    topic: str = DEFAULT_TOPIC,
+) -> None:
+    """Write a ROS 1 bag with rosbags, using the ROS 1 twin of ActionSegment."""
+    store = ros1_typestore()
+    with Ros1Writer(path) as writer:
+        msgtype = STRING if encoding == "string" else ACTION_SEGMENT
+        conn = writer.add_connection(topic, msgtype, typestore=store)
+        for obs in _by_log_time(observations):
+            _, msg = _ros_message(obs, encoding, ros1=True)
+            writer.write(conn, _log_time(obs), store.serialize_ros1(msg, msgtype))
+
+
+def write_mcap_ros2(
+    path: Path,
+    observations: Iterable[Observation],
+    *,
+    encoding: Encoding = "segment",
+    topic: str = DEFAULT_TOPIC,
+) -> None:
+    """Write a ROS 2 (CDR) MCAP file with ``mcap-ros2-support``."""
+    store = ros2_typestore()
+    msgtype = STRING if encoding == "string" else ACTION_SEGMENT
+    msgdef, _ = store.generate_msgdef(msgtype, ros_version=2)
+    with path.open("wb") as stream:
+        writer = McapRos2Writer(stream)
+        schema = writer.register_msgdef(msgtype, msgdef)
+        for obs in _by_log_time(observations):
+            if encoding == "string":
+                message: dict[str, object] = {"data": observation_to_json(obs)}
+            else:
+                start, end = time_from_ns(obs.start_ns), time_from_ns(obs.end_ns)
+                message = {
+                    "demo_id": obs.demo_id,
+                    "hand": obs.hand,
+                    "verb": obs.verb,
+                    "object": obs.object,
+                    "start": {"sec": start[0], "nanosec": start[1]},
+                    "end": {"sec": end[0], "nanosec": end[1]},
+                }
+            log_time = _log_time(obs)
+            writer.write_message(topic, schema, message, log_time=log_time, publish_time=log_time)
+        writer.finish()
+
+
+def write_mcap_json(
+    path: Path, observations: Iterable[Observation], *, topic: str = DEFAULT_TOPIC
+) -> None:
+    """Write an MCAP file with a JSON-encoded channel (schema encoding ``jsonschema``)."""
+    schema_text = (schemas_dir() / "action_segment.schema.json").read_bytes()
+    # The embedded schema is compacted so that the file does not depend on indentation.
+    schema_data = json.dumps(json.loads(schema_text), separators=(",", ":")).encode()
+    with path.open("wb") as stream:
+        writer = McapWriter(stream)
+        writer.start(profile="", library=_LIBRARY)
+        schema_id = writer.register_schema("ttm_msgs/ActionSegment", "jsonschema", schema_data)
+        channel_id = writer.register_channel(topic, "json", schema_id)
+        for sequence, obs in enumerate(_by_log_time(observations)):
+            log_time = _log_time(obs)
+            writer.add_message(
+                channel_id,
+                log_time=log_time,
+                data=observation_to_json(obs).encode(),
+                publish_time=log_time,
+                sequence=sequence,
+            )
+        writer.finish()
+
+
+def format_seconds(ns: int) -> str:
+    """Return nanoseconds as an exact decimal number of seconds.
+
+    >>> format_seconds(1_500_000_000)
+    '1.500000000'
+    >>> format_seconds(-1)
+    '-0.000000001'
+    """
+    sign = "-" if ns < 0 else ""
+    sec, nsec = divmod(abs(ns), NS_PER_S)
+    return f"{sign}{sec}.{nsec:09d}"
+
+
+def write_csv(path: Path, observations: Iterable[Observation]) -> None:
+    """Write a CSV label file, times as exact decimal seconds."""
+    with path.open("w", encoding="utf-8", newline="") as stream:
+        writer = csv.writer(stream, lineterminator="\n")
+        writer.writerow(CSV_COLUMNS)
+        for obs in observations:
+            writer.writerow(
+                [
+                    obs.demo_id,
+                    obs.hand,
+                    obs.verb,
+                    obs.object,
+                    format_seconds(obs.start_ns),
+                    format_seconds(obs.end_ns),
+                ]
+            )
+
+
+def _frame(ns: int, fps: int, obs: Observation) -> int:
+    frame = round(Fraction(ns * fps, NS_PER_S))
+    if frame_to_ns(frame, fps) != ns:
+        msg = f"segment {obs.action!r} of {obs.demo_id!r} does not lie on {fps} fps frames"
+        raise ValueError(msg)
+    return frame
+
+
+def _bimacs_labels(
+    observations: Sequence[Observation], fps: int, *, drop_objects: bool
+) -> list[int | None]:
+    """Return [f0, a0, f1, ..., fN] for one hand; gaps between segments become idle."""
+    labels: list[int | None] = []
+    for obs in sorted(observations, key=lambda o: o.start_ns):
+        if obs.verb != UNKNOWN_VERB and obs.verb not in BIMACS_VERBS:
+            msg = f"verb {obs.verb!r} is not a KIT Bimanual Actions verb"
+            raise ValueError(msg)
+        if obs.object and not drop_objects:
+            msg = f"KIT Bimanual Actions labels have no objects ({obs.action!r})"
+            raise ValueError(msg)
+        first, last = _frame(obs.start_ns, fps, obs), _frame(obs.end_ns, fps, obs)
+        if not labels:
+            labels.append(first)
+        elif labels[-1] != first:
+            labels += [BIMACS_VERBS.index("idle"), first]
+        action = None if obs.verb == UNKNOWN_VERB else BIMACS_VERBS.index(obs.verb)
+        labels += [action, last]
+    return labels
+
+
+def write_bimacs(
+    path: Path,
+    observations: Iterable[Observation],
+    *,
+    fps: int = 30,
+    drop_objects: bool = False,
+) -> None:
+    """Write one demonstration as a KIT Bimanual Actions ground-truth JSON file.
+
+    The format has no objects and fixed verbs: every verb must be one of
+    :data:`~pipeline.io.readers.bimacs.BIMACS_VERBS` or ``unknown``, every time must lie
+    on a frame, and gaps between a hand's segments are written as ``idle``. Objects are
+    an error unless ``drop_objects``.
+
+    Raises:
+        ValueError: An observation cannot be expressed in the format.
+    """
+    observations = list(observations)
+    doc = {
+        f"{hand}_hand": _bimacs_labels(
+            [o for o in observations if o.hand == hand], fps, drop_objects=drop_objects
+        )
+        for hand in ("right", "left")
+    }
+    path.write_text(json.dumps(doc) + "\n", encoding="utf-8")

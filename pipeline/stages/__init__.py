@@ -1,0 +1,1 @@
+"""Stages: read inputs, call the model, write artefacts. The CLI calls these."""

@@ -1,0 +1,114 @@
+"""The extract stage: recordings in, ``keypoints.parquet`` out.
+
+It finds the recordings in the sources, reads each with the reader its content calls
+for, checks the segments against the keypoint table's rules, and writes the table. By
+default the first bad record is an error; with ``skip_invalid`` every bad record (or
+unreadable recording) is left out and written, with its reason, to
+``<out>.rejected.parquet``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from pipeline.errors import InputError, UsageError
+from pipeline.io.digest import sha256_of
+from pipeline.io.keypoints import InputDigest, check_segments, keypoints_table, write_keypoints
+from pipeline.io.messages import DEFAULT_TOPIC
+from pipeline.io.readers import ReadOptions, discover, reader_for
+from pipeline.io.rejected import rejected_path, write_rejected
+from pipeline.io.records import Rejected, Segment
+from pipeline.stages.progress import progress_bar
+
+__all__ = ["ExtractOptions", "ExtractResult", "extract"]
+
+
+@dataclass(frozen=True, slots=True)
+class ExtractOptions:
+    """Parameters of the extract stage.
+
+    Attributes:
+        topic: Annotation topic in ROS and MCAP recordings.
+        fps: Frame rate of KIT Bimanual Actions label files.
+        skip_invalid: Leave bad records out (and list them) instead of failing.
+    """
+
+    topic: str = DEFAULT_TOPIC
+    fps: float = 30.0
+    skip_invalid: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class ExtractResult:
+    """What an extract run wrote."""
+
+    output: Path
+    rows: int
+    demos: int
+    recordings: int
+    rejected: tuple[Rejected, ...] = ()
+    rejected_output: Path | None = field(default=None)
+
+
+def extract(
+    sources: Sequence[Path | str],
+    output: Path | str,
+    options: ExtractOptions | None = None,
+    *,
+    show_progress: bool = True,
+) -> ExtractResult:
+    """Read the recordings in ``sources`` and write the keypoint table to ``output``.
+
+    Raises:
+        InputError: A source is missing or unreadable, or (without ``skip_invalid``) a
+            record is invalid; nothing is written then.
+        OutputError: The output cannot be written.
+    """
+    options = options or ExtractOptions()
+    output = Path(output)
+    if options.fps <= 0:
+        msg = f"--fps must be positive, got {options.fps}"
+        raise UsageError(msg)
+    recordings = discover([Path(s) for s in sources])
+    read_options = ReadOptions(topic=options.topic, fps=options.fps)
+    segments: list[Segment] = []
+    rejected: list[Rejected] = []
+    with progress_bar() as progress:
+        task = progress.add_task("extract", total=len(recordings), visible=show_progress)
+        for recording in recordings:
+            try:
+                for record in reader_for(recording.path).read(recording, read_options):
+                    if isinstance(record, Segment):
+                        segments.append(record)
+                    elif options.skip_invalid:
+                        rejected.append(record)
+                    else:
+                        raise record.error()
+            except InputError as err:
+                if not options.skip_invalid:
+                    raise
+                # The rest of the recording is unreadable: one rejection stands for it;
+                # what was read before the fault is kept.
+                rejected.append(Rejected(err.path, err.record, err.reason))
+            progress.advance(task)
+    kept, broken = check_segments(segments)
+    if broken and not options.skip_invalid:
+        raise broken[0].error()
+    rejected.extend(broken)
+    inputs = [InputDigest(str(r.path), sha256_of(r.path)) for r in recordings]
+    table = keypoints_table(kept, inputs, asdict(options))
+    write_keypoints(table, output)
+    rejected_output = None
+    if options.skip_invalid:
+        rejected_output = rejected_path(output)
+        write_rejected(rejected, rejected_output)
+    return ExtractResult(
+        output=output,
+        rows=table.num_rows,
+        demos=len({s.demo_id for s in kept}),
+        recordings=len(recordings),
+        rejected=tuple(rejected),
+        rejected_output=rejected_output,
+    )
