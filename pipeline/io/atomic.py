@@ -35,7 +35,7 @@ def atomic_output(dest: Path) -> Iterator[Path]:
     tmp.chmod(0o644)
     try:
         yield tmp
-        os.replace(tmp, dest)
+        tmp.replace(dest)
     except OSError as err:
         tmp.unlink(missing_ok=True)
         raise OutputError(dest, err.strerror or str(err)) from err

@@ -22,6 +22,7 @@ import pyarrow.parquet as pq
 from pipeline.errors import InputError
 from pipeline.io.atomic import atomic_output
 from pipeline.io.contracts import load_json_contract
+from pipeline.io.messages import format_seconds
 from pipeline.io.records import Rejected, Segment
 from pipeline.model.actions import HANDS, action_id
 
@@ -86,7 +87,8 @@ def _record_violation(seg: Segment) -> str | None:
             return f"{name} time {value} ns is out of the int64 range"
     if seg.end_ns <= seg.start_ns:
         return (
-            f"end ({seg.end_ns / 1e9:.9f} s) is not after start ({seg.start_ns / 1e9:.9f} s)"
+            f"end ({format_seconds(seg.end_ns)} s) is not after start "
+            f"({format_seconds(seg.start_ns)} s)"
         )
     return None
 
@@ -106,16 +108,21 @@ def check_segments(segments: Iterable[Segment]) -> tuple[list[Segment], list[Rej
     rejected: list[tuple[tuple[str, str, int, int, str, str], Rejected]] = []
     for seg in sorted(segments, key=_sort_key):
         reason = _record_violation(seg)
-        if reason is None and kept and (kept[-1].demo_id, kept[-1].hand) == (
-            seg.demo_id,
-            seg.hand,
+        if (
+            reason is None
+            and kept
+            and (kept[-1].demo_id, kept[-1].hand)
+            == (
+                seg.demo_id,
+                seg.hand,
+            )
         ):
             last = kept[-1]
             if seg.start_ns < last.end_ns:
                 reason = (
                     f"overlaps {last.source} in the {seg.hand} hand of demo {seg.demo_id!r}: "
-                    f"{seg.action!r} starts at {seg.start_ns / 1e9:.9f} s, before "
-                    f"{last.action!r} ends at {last.end_ns / 1e9:.9f} s"
+                    f"{seg.action!r} starts at {format_seconds(seg.start_ns)} s, before "
+                    f"{last.action!r} ends at {format_seconds(last.end_ns)} s"
                 )
         if reason is None:
             kept.append(seg)
@@ -176,8 +183,11 @@ def table_violations(frame: pd.DataFrame) -> list[tuple[int, str, str]]:
     report(~frame["hand"].isin(HANDS), "known-hand", "hand is not 'left' or 'right'")
     report(frame["verb"] == "", "verb-given", "empty verb")
     expected = [action_id(v, o) for v, o in zip(frame["verb"], frame["object"], strict=True)]
-    report(frame["action"] != pd.Series(expected, index=frame.index, dtype=object),
-           "action-id", "action is not the id of (verb, object)")
+    report(
+        frame["action"] != pd.Series(expected, index=frame.index, dtype=object),
+        "action-id",
+        "action is not the id of (verb, object)",
+    )
     report(frame["end_ns"] <= frame["start_ns"], "positive-duration", "end is not after start")
     groups = frame.groupby(["demo_id", "hand"], sort=False)
     previous_end = groups["end_ns"].shift(1)
@@ -186,8 +196,11 @@ def table_violations(frame: pd.DataFrame) -> list[tuple[int, str, str]]:
     keys = _contract()["sort_by"]
     ordered = frame.sort_values(keys, kind="stable").index
     if not (ordered == frame.index).all():
-        report(pd.Series(ordered != frame.index, index=frame.index), "sorted",
-               "rows are not sorted by " + ", ".join(keys))
+        report(
+            pd.Series(ordered != frame.index, index=frame.index),
+            "sorted",
+            "rows are not sorted by " + ", ".join(keys),
+        )
     return sorted(found)
 
 

@@ -24,7 +24,9 @@ if TYPE_CHECKING:
 __all__ = [
     "ACTION_SEGMENT",
     "DEFAULT_TOPIC",
+    "NS_PER_S",
     "STRING",
+    "format_seconds",
     "ns_from_time",
     "observation_from_json",
     "observation_to_json",
@@ -59,6 +61,19 @@ def ns_from_time(sec: int, nsec: int) -> int:
     return sec * NS_PER_S + nsec
 
 
+def format_seconds(ns: int) -> str:
+    """Return nanoseconds as an exact decimal number of seconds.
+
+    >>> format_seconds(1_500_000_000)
+    '1.500000000'
+    >>> format_seconds(-1)
+    '-0.000000001'
+    """
+    sign = "-" if ns < 0 else ""
+    sec, nsec = divmod(abs(ns), NS_PER_S)
+    return f"{sign}{sec}.{nsec:09d}"
+
+
 def _msg_text(*parts: str) -> str:
     return (schemas_dir().joinpath(*parts)).read_text(encoding="utf-8")
 
@@ -67,8 +82,9 @@ def _msg_text(*parts: str) -> str:
 def ros2_typestore() -> Typestore:
     """Return a ROS 2 typestore that knows ActionSegment and std_msgs/String."""
     store = get_typestore(Stores.LATEST)
-    store.register(get_types_from_msg(_msg_text("ttm_msgs", "msg", "ActionSegment.msg"),
-                                      ACTION_SEGMENT))
+    store.register(
+        get_types_from_msg(_msg_text("ttm_msgs", "msg", "ActionSegment.msg"), ACTION_SEGMENT)
+    )
     return store
 
 

@@ -49,6 +49,4 @@ def write_rejected(rejected: Sequence[Rejected], path: Path) -> None:
 def read_rejected(path: Path) -> list[Rejected]:
     """Read a rejected-records table back."""
     table = pq.read_table(path)
-    return [
-        Rejected(Path(row["path"]), row["record"], row["reason"]) for row in table.to_pylist()
-    ]
+    return [Rejected(Path(row["path"]), row["record"], row["reason"]) for row in table.to_pylist()]

@@ -32,6 +32,7 @@ from pipeline.io.messages import (
     DEFAULT_TOPIC,
     NS_PER_S,
     STRING,
+    format_seconds,
     observation_to_json,
     ros1_typestore,
     ros2_typestore,
@@ -43,7 +44,6 @@ from pipeline.model.actions import Observation
 
 __all__ = [
     "Encoding",
-    "format_seconds",
     "write_bimacs",
     "write_csv",
     "write_mcap_json",
@@ -147,7 +147,7 @@ def write_mcap_ros2(
                 }
             log_time = _log_time(obs)
             writer.write_message(topic, schema, message, log_time=log_time, publish_time=log_time)
-        writer.finish()
+        writer.finish()  # type: ignore[no-untyped-call]  # mcap ships no annotations here
 
 
 def write_mcap_json(
@@ -171,20 +171,7 @@ def write_mcap_json(
                 publish_time=log_time,
                 sequence=sequence,
             )
-        writer.finish()
-
-
-def format_seconds(ns: int) -> str:
-    """Return nanoseconds as an exact decimal number of seconds.
-
-    >>> format_seconds(1_500_000_000)
-    '1.500000000'
-    >>> format_seconds(-1)
-    '-0.000000001'
-    """
-    sign = "-" if ns < 0 else ""
-    sec, nsec = divmod(abs(ns), NS_PER_S)
-    return f"{sign}{sec}.{nsec:09d}"
+        writer.finish()  # type: ignore[no-untyped-call]  # mcap ships no annotations here
 
 
 def write_csv(path: Path, observations: Iterable[Observation]) -> None:

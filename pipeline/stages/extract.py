@@ -18,8 +18,8 @@ from pipeline.io.digest import sha256_of
 from pipeline.io.keypoints import InputDigest, check_segments, keypoints_table, write_keypoints
 from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.io.readers import ReadOptions, discover, reader_for
-from pipeline.io.rejected import rejected_path, write_rejected
 from pipeline.io.records import Rejected, Segment
+from pipeline.io.rejected import rejected_path, write_rejected
 from pipeline.stages.progress import progress_bar
 
 __all__ = ["ExtractOptions", "ExtractResult", "extract"]

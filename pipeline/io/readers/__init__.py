@@ -27,7 +27,7 @@ from typing import Final
 from mcap.reader import make_reader
 
 from pipeline.errors import InputError
-from pipeline.io.readers.base import ReadOptions, Reader, Recording, library_errors
+from pipeline.io.readers.base import Reader, ReadOptions, Recording, library_errors
 from pipeline.io.readers.bimacs import BimacsReader
 from pipeline.io.readers.csv_labels import CsvReader
 from pipeline.io.readers.mcap_json import McapJsonReader

@@ -58,9 +58,8 @@ class BimacsReader:
         if not isinstance(doc, dict) or not set(BIMACS_HANDS) <= doc.keys():
             msg = "not a KIT Bimanual Actions label file: expected keys left_hand, right_hand"
             raise InputError(path, msg)
-        demo_id = recording.path.relative_to(recording.root).with_suffix("").as_posix()
-        for key, hand in BIMACS_HANDS.items():
-            yield from _hand(doc[key], key, hand, demo_id, recording, options.fps)
+        for key in BIMACS_HANDS:
+            yield from _hand(doc[key], key, recording, options.fps)
 
 
 def _is_int(value: object) -> bool:
@@ -70,12 +69,11 @@ def _is_int(value: object) -> bool:
 def _hand(
     labels: Any,  # noqa: ANN401 - parsed JSON, checked here
     key: str,
-    hand: str,
-    demo_id: str,
     recording: Recording,
     fps: float,
 ) -> Iterator[Record]:
-    path = recording.path
+    path, hand = recording.path, BIMACS_HANDS[key]
+    demo_id = path.relative_to(recording.root).with_suffix("").as_posix()
     if not isinstance(labels, list) or len(labels) % 2 != 1:
         msg = "expected a list [f0, a0, f1, ..., fN] of odd length"
         raise InputError(path, msg, key)

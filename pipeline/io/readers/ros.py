@@ -66,11 +66,11 @@ class RosReader:
                 conn, log_time, raw = item
                 record = f"{conn.topic}@{log_time}"
                 try:
-                    msg = reader.deserialize(raw, conn.msgtype)
+                    message = reader.deserialize(raw, conn.msgtype)
                 except Exception as err:  # noqa: BLE001 - any decoding failure is a bad record
                     yield Rejected(path, record, f"cannot decode {conn.msgtype}: {err}")
                     continue
-                yield _segment(msg, conn.msgtype, recording, record)
+                yield _segment(message, conn.msgtype, recording, record)
         finally:
             with library_errors(path):
                 reader.close()
