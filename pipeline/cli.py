@@ -55,6 +55,16 @@ def _handle_errors(command: Callable[P, R]) -> Callable[P, R]:
     return wrapper
 
 
+def _say(text: str) -> None:
+    """Print one status line on stderr, unwrapped, with no rich markup."""
+    stderr.print(escape(text), soft_wrap=True, highlight=False)
+
+
+def _count(n: int, noun: str) -> str:
+    """Return ``"1 record"`` or ``"3 records"``."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"ttm-pipe {__version__}")
@@ -109,14 +119,15 @@ def extract_command(
         ExtractOptions(topic=topic, fps=fps, skip_invalid=skip_invalid),
         show_progress=True,
     )
-    stderr.print(
-        f"extract: {result.rows} observations of {result.demos} demonstrations "
-        f"from {result.recordings} recordings -> {escape(str(result.output))}"
+    _say(
+        f"extract: {_count(result.rows, 'observation')} of "
+        f"{_count(result.demos, 'demonstration')} from "
+        f"{_count(result.recordings, 'recording')} -> {result.output}"
     )
     if result.rejected_output is not None:
-        stderr.print(
-            f"extract: skipped {len(result.rejected)} invalid records -> "
-            f"{escape(str(result.rejected_output))}"
+        _say(
+            f"extract: skipped {_count(len(result.rejected), 'invalid record')} "
+            f"-> {result.rejected_output}"
         )
 
 

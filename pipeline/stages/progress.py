@@ -19,4 +19,6 @@ def progress_bar() -> Progress:
         TimeElapsedColumn(),
         console=stderr,
         transient=True,
+        # Off when stderr is a file or pipe: logs then get the summary lines only.
+        disable=not stderr.is_terminal,
     )

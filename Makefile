@@ -1,0 +1,62 @@
+# ttm-pipe: `make all` sets up .venv and runs the pipeline on every dataset in
+# sample_logs/; `make test` runs the test suite. Nothing here needs to be installed
+# by hand except Python >= 3.11.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+TTM    := $(BIN)/ttm-pipe
+STAMP  := $(VENV)/.installed
+
+# A dataset is a folder of sample_logs/ with an `mcap/` rendition; each of its other
+# folders is the same demonstrations in another format.
+DATASETS := $(patsubst sample_logs/%/mcap,%,$(wildcard sample_logs/*/mcap))
+FORMATS  := $(patsubst sample_logs/%,%,$(wildcard $(foreach d,$(DATASETS),sample_logs/$(d)/*)))
+KEYPOINTS := $(foreach d,$(DATASETS),build/$(d)/keypoints.parquet) \
+             $(foreach f,$(FORMATS),build/$(f)/keypoints.parquet)
+
+.PHONY: all venv test lint format sample-logs clean
+.DELETE_ON_ERROR:
+.SECONDEXPANSION:
+
+all: $(KEYPOINTS)
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' \
+		|| { echo "ttm-pipe needs Python >= 3.11 (set PYTHON=...)" >&2; exit 2; }
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	@touch $@
+
+# The primary rendition of a dataset (ROS 2 MCAP) gives build/<dataset>/keypoints.parquet.
+$(foreach d,$(DATASETS),build/$(d)/keypoints.parquet): build/%/keypoints.parquet: \
+		$(STAMP) $$(shell find sample_logs/$$*/mcap -type f)
+	$(TTM) extract sample_logs/$*/mcap -o $@
+
+# Every rendition gives build/<dataset>/<format>/keypoints.parquet.
+$(foreach f,$(FORMATS),build/$(f)/keypoints.parquet): build/%/keypoints.parquet: \
+		$(STAMP) $$(shell find sample_logs/$$* -type f)
+	$(TTM) extract sample_logs/$* -o $@
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check pipeline tests sample_logs
+	$(BIN)/ruff format --check pipeline tests sample_logs
+	$(BIN)/mypy
+	$(BIN)/lint-imports
+
+format: $(STAMP)
+	$(BIN)/ruff format pipeline tests sample_logs
+	$(BIN)/ruff check --fix pipeline tests sample_logs
+
+# Regenerate sample_logs/ with the real writer libraries (deterministic).
+sample-logs: $(STAMP)
+	$(BIN)/python sample_logs/generate.py
+
+clean:
+	rm -rf build

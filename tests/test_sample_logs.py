@@ -1,0 +1,77 @@
+"""The bundled sample_logs/: every rendition reads back to the same demonstrations."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from pipeline.io.keypoints import read_keypoints
+from pipeline.stages.extract import extract
+
+ROOT = Path(__file__).resolve().parent.parent
+POURING = ROOT / "sample_logs" / "pouring"
+RENDITIONS = sorted(p.name for p in POURING.iterdir() if p.is_dir())
+S = 1_000_000_000
+
+
+def _table(source: Path, out: Path) -> pd.DataFrame:
+    extract([source], out, show_progress=False)
+    return read_keypoints(out).drop(columns="source")
+
+
+def test_sample_logs_hold_every_format() -> None:
+    assert {"mcap", "mcap_json", "ros1", "ros2_sqlite3", "ros2_mcap", "csv", "kit"} <= set(
+        RENDITIONS
+    )
+
+
+@pytest.mark.parametrize("rendition", [r for r in RENDITIONS if r not in {"mcap", "kit"}])
+def test_every_rendition_gives_the_mcap_table(rendition: str, tmp_path: Path) -> None:
+    expected = _table(POURING / "mcap", tmp_path / "mcap.parquet")
+    table = _table(POURING / rendition, tmp_path / f"{rendition}.parquet")
+    pd.testing.assert_frame_equal(table, expected)
+
+
+def test_kit_rendition_is_the_mcap_table_without_objects(tmp_path: Path) -> None:
+    mcap = _table(POURING / "mcap", tmp_path / "mcap.parquet")
+    kit = _table(POURING / "kit", tmp_path / "kit.parquet")
+    # KIT labels fill the gaps between a hand's actions with idle; the rest is the
+    # same actions by verb, timed from the start of each video.
+    kit = kit[kit["verb"] != "idle"].reset_index(drop=True)
+    demo_start = mcap.groupby("demo_id")["start_ns"].transform("min")
+    kit_start = kit.groupby("demo_id")["start_ns"].transform("min")
+    assert (kit["demo_id"] == "subject_1/" + mcap["demo_id"]).all()
+    assert (kit["verb"] == mcap["verb"]).all()
+    assert (kit["object"] == "").all()
+    assert ((kit["start_ns"] - kit_start) == (mcap["start_ns"] - demo_start)).all()
+    assert ((kit["end_ns"] - kit["start_ns"]) == (mcap["end_ns"] - mcap["start_ns"])).all()
+
+
+def test_pouring_sample_is_the_task_it_claims(tmp_path: Path) -> None:
+    table = _table(POURING / "mcap", tmp_path / "mcap.parquet")
+    assert table["demo_id"].nunique() == 6
+    for _, demo in table.groupby("demo_id"):
+        by_action = demo.set_index("action")
+        hold, pour = by_action.loc["hold cup"], by_action.loc["pour milk"]
+        assert hold["hand"] == "left"
+        assert pour["hand"] == "right"
+        # hold cup contains pour milk, with roughly half a second at either end.
+        assert hold["start_ns"] < pour["start_ns"] < pour["end_ns"] < hold["end_ns"]
+        assert 0.1 * S <= pour["start_ns"] - hold["start_ns"] <= 1.0 * S
+        assert 0.1 * S <= hold["end_ns"] - pour["end_ns"] <= 1.0 * S
+
+
+def test_generate_script_rewrites_the_same_demonstrations(tmp_path: Path) -> None:
+    subprocess.run(
+        [sys.executable, str(ROOT / "sample_logs" / "generate.py"), "--out", str(tmp_path)],
+        check=True,
+        capture_output=True,
+    )
+    for rendition in RENDITIONS:
+        fresh = _table(tmp_path / "pouring" / rendition, tmp_path / f"{rendition}.parquet")
+        bundled = _table(POURING / rendition, tmp_path / f"{rendition}-bundled.parquet")
+        pd.testing.assert_frame_equal(fresh, bundled)
