@@ -6,10 +6,9 @@ from recorded demonstrations. See README.md for the command line and ``DESIGN.md
 project for the method.
 """
 
+from pipeline._version import __version__
 from pipeline.io.keypoints import read_keypoints
 from pipeline.stages.extract import ExtractOptions, ExtractResult, extract
-
-__version__ = "0.1.0"
 
 __all__ = [
     "ExtractOptions",

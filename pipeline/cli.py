@@ -15,7 +15,7 @@ from typing import Annotated, ParamSpec, TypeVar
 import typer
 from rich.markup import escape
 
-from pipeline import __version__
+from pipeline._version import __version__
 from pipeline.errors import PipelineError
 from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.stages.extract import ExtractOptions, extract

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import random
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 from pipeline.io import writers
@@ -86,7 +87,7 @@ def main() -> None:
     if root.exists():
         shutil.rmtree(root)
 
-    rng = random.Random(SEED)
+    rng = random.Random(SEED)  # noqa: S311 - sample timings, not secrets
     demos: dict[str, list[Observation]] = {}
     kit: dict[str, list[Observation]] = {}
     for i in range(1, DEMOS + 1):
@@ -110,7 +111,7 @@ def main() -> None:
             Observation("", o.hand, o.verb, o.object, o.start_ns, o.end_ns) for o in observations
         ]
 
-    layout = {
+    layout: dict[str, Callable[[Path, list[Observation]], None]] = {
         "mcap": lambda p, o: writers.write_mcap_ros2(p.with_suffix(".mcap"), o),
         "mcap_json": lambda p, o: writers.write_mcap_json(p.with_suffix(".mcap"), o),
         "ros2_sqlite3": lambda p, o: writers.write_ros2_bag(p, anonymous(o)),
@@ -126,9 +127,7 @@ def main() -> None:
         for demo_id, observations in demos.items():
             write(root / name / demo_id, observations)
     (root / "csv").mkdir()
-    writers.write_csv(
-        root / "csv" / "labels.csv", [o for obs in demos.values() for o in obs]
-    )
+    writers.write_csv(root / "csv" / "labels.csv", [o for obs in demos.values() for o in obs])
     for demo_id, observations in kit.items():
         path = root / "kit" / "subject_1" / f"{demo_id}.json"
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -25,7 +25,7 @@ from rosbags.rosbag1 import Writer as Ros1Writer
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Ros2Writer
 
-from pipeline import __version__
+from pipeline._version import __version__
 from pipeline.io.contracts import schemas_dir
 from pipeline.io.messages import (
     ACTION_SEGMENT,
