@@ -40,7 +40,7 @@ class _State:
 
 
 def _handle_errors(command: Callable[P, R]) -> Callable[P, R]:
-    """Report a PipelineError as one line and its exit status (or re-raise with --debug)."""
+    """Report a PipelineError as one line (its traceback with --debug) and its exit status."""
 
     @functools.wraps(command)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
@@ -48,8 +48,9 @@ def _handle_errors(command: Callable[P, R]) -> Callable[P, R]:
             return command(*args, **kwargs)
         except PipelineError as err:
             if _State.debug:
-                raise
-            stderr.print(f"[bold red]error:[/] {escape(str(err))}", soft_wrap=True)
+                stderr.print_exception()
+            else:
+                stderr.print(f"[bold red]error:[/] {escape(str(err))}", soft_wrap=True)
             raise typer.Exit(err.exit_code) from None
 
     return wrapper

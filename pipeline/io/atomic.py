@@ -28,7 +28,7 @@ def atomic_output(dest: Path) -> Iterator[Path]:
         dest.parent.mkdir(parents=True, exist_ok=True)
         fd, name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
     except OSError as err:
-        raise OutputError(dest, err.strerror or str(err)) from err
+        raise OutputError(dest, _reason(err, dest)) from err
     os.close(fd)
     tmp = Path(name)
     # mkstemp makes the file private (0600); an artefact is an ordinary file.
@@ -38,7 +38,19 @@ def atomic_output(dest: Path) -> Iterator[Path]:
         tmp.replace(dest)
     except OSError as err:
         tmp.unlink(missing_ok=True)
-        raise OutputError(dest, err.strerror or str(err)) from err
+        raise OutputError(dest, _reason(err, dest)) from err
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def _reason(err: OSError, dest: Path) -> str:
+    """Return why writing failed, naming the folder at fault when it is not ``dest``'s own.
+
+    ``build/keypoints.parquet`` with ``build`` a regular file fails with "File exists",
+    which only makes sense next to the path it is about.
+    """
+    reason = err.strerror or str(err)
+    if err.filename is not None and Path(os.fsdecode(err.filename)).parent != dest.parent:
+        reason = f"{reason}: {os.fsdecode(err.filename)}"
+    return reason

@@ -83,7 +83,7 @@ def _record_violation(seg: Segment) -> str | None:
     if not seg.verb:
         return "empty verb"
     for name, value in (("start", seg.start_ns), ("end", seg.end_ns)):
-        if not -INT64_MAX <= value <= INT64_MAX:
+        if not -INT64_MAX - 1 <= value <= INT64_MAX:
             return f"{name} time {value} ns is out of the int64 range"
     if seg.end_ns <= seg.start_ns:
         return (
@@ -190,7 +190,8 @@ def table_violations(frame: pd.DataFrame) -> list[tuple[int, str, str]]:
     )
     report(frame["end_ns"] <= frame["start_ns"], "positive-duration", "end is not after start")
     groups = frame.groupby(["demo_id", "hand"], sort=False)
-    previous_end = groups["end_ns"].shift(1)
+    # A fill value keeps int64: NaN would make the column float64, too coarse at epoch ns.
+    previous_end = groups["end_ns"].shift(1, fill_value=-INT64_MAX - 1)
     report(frame["start_ns"] < previous_end, "no-overlap", "overlaps the previous observation")
     report(frame["seq_idx"] != groups.cumcount(), "seq-idx", "seq_idx is not the rank by start")
     keys = _contract()["sort_by"]

@@ -124,8 +124,9 @@ def observation_from_json(text: str | bytes) -> Observation:
         hand=doc["hand"],
         verb=doc["verb"],
         object=doc["object"],
-        start_ns=ns_from_time(doc["start"]["sec"], doc["start"]["nsec"]),
-        end_ns=ns_from_time(doc["end"]["sec"], doc["end"]["nsec"]),
+        # JSON Schema counts 1.0 as an integer; int() keeps the times exact integers.
+        start_ns=ns_from_time(int(doc["start"]["sec"]), int(doc["start"]["nsec"])),
+        end_ns=ns_from_time(int(doc["end"]["sec"]), int(doc["end"]["nsec"])),
     )
 
 

@@ -178,18 +178,20 @@ def write_csv(path: Path, observations: Iterable[Observation]) -> None:
     """Write a CSV label file, times as exact decimal seconds."""
     with path.open("w", encoding="utf-8", newline="") as stream:
         writer = csv.writer(stream, lineterminator="\n")
+        # csv quotes a field only for the characters of lineterminator: a lone \r in a
+        # field would end the record when read back, so such rows are quoted in full.
+        quoted = csv.writer(stream, lineterminator="\n", quoting=csv.QUOTE_ALL)
         writer.writerow(CSV_COLUMNS)
         for obs in observations:
-            writer.writerow(
-                [
-                    obs.demo_id,
-                    obs.hand,
-                    obs.verb,
-                    obs.object,
-                    format_seconds(obs.start_ns),
-                    format_seconds(obs.end_ns),
-                ]
-            )
+            row = [
+                obs.demo_id,
+                obs.hand,
+                obs.verb,
+                obs.object,
+                format_seconds(obs.start_ns),
+                format_seconds(obs.end_ns),
+            ]
+            (quoted if any("\r" in field for field in row) else writer).writerow(row)
 
 
 def _frame(ns: int, fps: int, obs: Observation) -> int:

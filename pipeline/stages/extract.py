@@ -9,6 +9,7 @@ unreadable recording) is left out and written, with its reason, to
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -68,8 +69,8 @@ def extract(
     """
     options = options or ExtractOptions()
     output = Path(output)
-    if options.fps <= 0:
-        msg = f"--fps must be positive, got {options.fps}"
+    if not 0 < options.fps < math.inf:  # also false for nan
+        msg = f"--fps must be positive and finite, got {options.fps}"
         raise UsageError(msg)
     recordings = discover([Path(s) for s in sources])
     read_options = ReadOptions(topic=options.topic, fps=options.fps)
@@ -100,15 +101,17 @@ def extract(
     inputs = [InputDigest(str(r.path), sha256_of(r.path)) for r in recordings]
     table = keypoints_table(kept, inputs, asdict(options))
     write_keypoints(table, output)
-    rejected_output = None
+    rejected_output = rejected_path(output)
     if options.skip_invalid:
-        rejected_output = rejected_path(output)
         write_rejected(rejected, rejected_output)
+    else:
+        # A list left by an earlier --skip-invalid run would describe another table.
+        rejected_output.unlink(missing_ok=True)
     return ExtractResult(
         output=output,
         rows=table.num_rows,
         demos=len({s.demo_id for s in kept}),
         recordings=len(recordings),
         rejected=tuple(rejected),
-        rejected_output=rejected_output,
+        rejected_output=rejected_output if options.skip_invalid else None,
     )

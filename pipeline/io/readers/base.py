@@ -35,7 +35,10 @@ class Recording:
 
         Messages with an empty demo id take it as their demo id.
         """
-        return self.path.name if self.path.is_dir() else self.path.stem
+        if not self.path.is_dir():
+            return self.path.stem
+        # A bag directory given as "." or ".." has no name of its own.
+        return (self.path.resolve() if self.path.name in {"", ".."} else self.path).name
 
 
 @dataclass(frozen=True, slots=True)

@@ -70,10 +70,13 @@ class CsvReader:
                     )
                     raise InputError(path, msg, "line 1")
                 index = {name: header.index(name) for name in CSV_COLUMNS}
+                # line_num is the last line read; a quoted field can span lines.
+                first_line = rows.line_num + 1
                 for row in rows:
+                    line, first_line = first_line, rows.line_num + 1
                     if not row:
                         continue
-                    record = f"line {rows.line_num}"
+                    record = f"line {line}"
                     yield _row(row, index, len(header), recording, record)
         except UnicodeDecodeError as err:
             raise InputError(path, f"not UTF-8 text: {err}") from err

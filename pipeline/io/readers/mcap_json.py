@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from mcap.reader import make_reader
+from mcap.summary import Summary
 
 from pipeline.errors import InputError
 from pipeline.io.messages import observation_from_json
@@ -29,7 +30,9 @@ class McapJsonReader:
         path = recording.path
         with path.open("rb") as stream:
             with library_errors(path):
-                reader = make_reader(stream)
+                # Chunk checksums catch a damaged chunk that would otherwise decode to
+                # fewer messages without an error.
+                reader = make_reader(stream, validate_crcs=True)
                 summary = reader.get_summary()
             if summary is not None:
                 channels = [c for c in summary.channels.values() if c.topic == options.topic]
@@ -48,11 +51,13 @@ class McapJsonReader:
                         )
                         raise InputError(path, msg)
             messages = reader.iter_messages(topics=[options.topic], log_time_order=True)
+            read = 0
             while True:
                 with library_errors(path):
                     item = next(messages, None)
                 if item is None:
                     break
+                read += 1
                 _schema, channel, message = item
                 record = f"{channel.topic}@{message.log_time}"
                 try:
@@ -61,3 +66,15 @@ class McapJsonReader:
                     yield Rejected(path, record, str(err))
                     continue
                 yield Segment.read(obs, path, record, recording.name)
+            expected = _message_count(summary, options.topic)
+            if read < expected:
+                msg = f"damaged recording: read {read} of {expected} messages on {options.topic!r}"
+                raise InputError(path, msg)
+
+
+def _message_count(summary: Summary | None, topic: str) -> int:
+    """Return how many messages on ``topic`` the summary's statistics count (0: unknown)."""
+    if summary is None or summary.statistics is None:
+        return 0
+    counts = summary.statistics.channel_message_counts
+    return sum(counts.get(cid, 0) for cid, c in summary.channels.items() if c.topic == topic)

@@ -58,11 +58,13 @@ class RosReader:
                     )
                     raise InputError(path, msg)
             messages = reader.messages(connections=connections)
+            read = 0
             while True:
                 with library_errors(path):
                     item = next(messages, None)
                 if item is None:
                     break
+                read += 1
                 conn, log_time, raw = item
                 record = f"{conn.topic}@{log_time}"
                 try:
@@ -71,6 +73,12 @@ class RosReader:
                     yield Rejected(path, record, f"cannot decode {conn.msgtype}: {err}")
                     continue
                 yield _segment(message, conn.msgtype, recording, record)
+            # A damaged chunk without a checksum can end a chunk early without an error
+            # from rosbags; the counts in the recording's index reveal the loss.
+            expected = sum(c.msgcount for c in connections)
+            if read < expected:
+                msg = f"damaged recording: read {read} of {expected} messages on {options.topic!r}"
+                raise InputError(path, msg)
         finally:
             with library_errors(path):
                 reader.close()
