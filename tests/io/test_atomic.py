@@ -1,0 +1,156 @@
+"""Write-then-rename: an output is replaced whole or not at all."""
+
+from __future__ import annotations
+
+import errno
+import re
+import stat
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from conftest import FORMATS
+from typer.testing import Result
+
+from pipeline.errors import OutputError
+from pipeline.io.atomic import atomic_output
+from pipeline.io.rejected import rejected_path
+from pipeline.model.actions import Observation
+
+OLD = b"previous artefact\n"
+
+
+def fail_inside(dest: Path, error: BaseException) -> None:
+    """Write half an artefact inside atomic_output, then fail with ``error``."""
+    with atomic_output(dest) as tmp:
+        tmp.write_bytes(b"half")
+        raise error
+
+
+def write_new(dest: Path) -> None:
+    with atomic_output(dest) as tmp:
+        tmp.write_bytes(b"new")
+
+
+def test_atomic_output_replaces_the_destination_on_success(tmp_path: Path) -> None:
+    dest = tmp_path / "keypoints.parquet"
+    dest.write_bytes(OLD)
+    with atomic_output(dest) as tmp:
+        assert tmp.parent == dest.parent
+        assert tmp != dest
+        tmp.write_bytes(b"new")
+        assert dest.read_bytes() == OLD  # untouched until the body is done
+    assert dest.read_bytes() == b"new"
+    assert list(tmp_path.iterdir()) == [dest]
+
+
+def test_atomic_output_creates_the_missing_folders(tmp_path: Path) -> None:
+    dest = tmp_path / "build" / "demo" / "keypoints.parquet"
+    with atomic_output(dest) as tmp:
+        tmp.write_bytes(b"new")
+    assert dest.read_bytes() == b"new"
+    assert list(dest.parent.iterdir()) == [dest]
+
+
+def test_atomic_output_writes_an_ordinary_readable_file(tmp_path: Path) -> None:
+    dest = tmp_path / "keypoints.parquet"
+    with atomic_output(dest) as tmp:
+        tmp.write_bytes(b"new")
+    assert stat.S_IMODE(dest.stat().st_mode) == 0o644
+
+
+def test_atomic_output_leaves_the_destination_untouched_when_the_body_raises(
+    tmp_path: Path,
+) -> None:
+    dest = tmp_path / "keypoints.parquet"
+    dest.write_bytes(OLD)
+    with pytest.raises(RuntimeError, match=r"^half written$"):
+        fail_inside(dest, RuntimeError("half written"))
+    assert dest.read_bytes() == OLD
+    assert list(tmp_path.iterdir()) == [dest]
+
+
+def test_atomic_output_leaves_the_destination_untouched_when_interrupted(
+    tmp_path: Path,
+) -> None:
+    dest = tmp_path / "keypoints.parquet"
+    dest.write_bytes(OLD)
+    with pytest.raises(KeyboardInterrupt):
+        fail_inside(dest, KeyboardInterrupt())
+    assert dest.read_bytes() == OLD
+    assert list(tmp_path.iterdir()) == [dest]
+
+
+def test_atomic_output_creates_nothing_when_the_first_write_fails(tmp_path: Path) -> None:
+    dest = tmp_path / "keypoints.parquet"
+    with pytest.raises(ValueError, match=r"^bad table$"):
+        fail_inside(dest, ValueError("bad table"))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_atomic_output_reports_a_failed_write_as_an_output_error(tmp_path: Path) -> None:
+    dest = tmp_path / "keypoints.parquet"
+    dest.write_bytes(OLD)
+    with pytest.raises(
+        OutputError, match="^" + re.escape(f"{dest}: cannot write: No space left on device") + "$"
+    ) as err:
+        fail_inside(dest, OSError(errno.ENOSPC, "No space left on device"))
+    assert err.value.exit_code == 3
+    assert err.value.path == dest
+    assert dest.read_bytes() == OLD
+    assert list(tmp_path.iterdir()) == [dest]
+
+
+def test_atomic_output_fails_cleanly_when_the_destination_is_a_directory(
+    tmp_path: Path,
+) -> None:
+    dest = tmp_path / "keypoints.parquet"
+    dest.mkdir()
+    with pytest.raises(OutputError, match="^" + re.escape(f"{dest}: cannot write: ")):
+        write_new(dest)
+    assert dest.is_dir()
+    assert list(tmp_path.iterdir()) == [dest]
+
+
+def test_atomic_output_raises_an_output_error_when_the_folder_cannot_be_created(
+    tmp_path: Path,
+) -> None:
+    blocker = tmp_path / "build"
+    blocker.write_bytes(OLD)
+    dest = blocker / "demo" / "keypoints.parquet"
+    with pytest.raises(OutputError, match="^" + re.escape(f"{dest}: cannot write: ")) as err:
+        write_new(dest)
+    assert err.value.exit_code == 3
+    assert blocker.read_bytes() == OLD
+    assert list(tmp_path.iterdir()) == [blocker]
+
+
+def test_extract_exits_3_when_the_output_folder_cannot_be_created(
+    cli: Callable[..., Result], tmp_path: Path, demos: list[Observation]
+) -> None:
+    source = FORMATS["csv"](tmp_path / "rec", demos)
+    blocker = tmp_path / "build"
+    blocker.write_bytes(OLD)
+    out = blocker / "keypoints.parquet"
+    for extra in ((), ("--skip-invalid",)):
+        result = cli("extract", source, "-o", out, *extra)
+        assert result.exit_code == 3, result.output
+        assert result.stdout == ""
+        assert result.stderr == f"error: {out}: cannot write: File exists: {blocker}\n"
+        assert blocker.read_bytes() == OLD
+
+
+def test_extract_leaves_the_previous_table_when_the_output_cannot_be_replaced(
+    cli: Callable[..., Result], tmp_path: Path, demos: list[Observation]
+) -> None:
+    source = FORMATS["csv"](tmp_path / "rec", demos)
+    out = tmp_path / "build" / "keypoints.parquet"
+    out.mkdir(parents=True)  # a directory where the table should go
+    result = cli("extract", source, "-o", out, "--skip-invalid")
+    assert result.exit_code == 3, result.output
+    assert result.stderr.startswith(f"error: {out}: cannot write: ")
+    assert len(result.stderr.splitlines()) == 1
+    assert out.is_dir()
+    assert not any(out.iterdir())
+    assert sorted(out.parent.iterdir()) == [out]
+    assert not rejected_path(out).exists()
