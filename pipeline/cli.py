@@ -20,6 +20,7 @@ from pipeline.errors import PipelineError
 from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.stages.extract import ExtractOptions, extract
 from pipeline.stages.progress import stderr
+from pipeline.stages.synth import RecordingFormat, SynthOptions, synth
 
 __all__ = ["app", "main"]
 
@@ -130,6 +131,39 @@ def extract_command(
             f"extract: skipped {_count(len(result.rejected), 'invalid record')} "
             f"-> {result.rejected_output}"
         )
+
+
+@app.command("synth")
+@_handle_errors
+def synth_command(
+    spec: Annotated[Path, typer.Argument(help="Task spec (TOML).", show_default=False)],
+    output: Annotated[
+        Path, typer.Option("--output", "-o", help="Folder for recordings, spec and truth.json.")
+    ],
+    demos: Annotated[
+        int | None,
+        typer.Option(help="Number of demonstrations [default: the spec's].", show_default=False),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Seed of every random draw.")] = 0,
+    fmt: Annotated[
+        RecordingFormat, typer.Option("--format", help="Recording format to write.")
+    ] = "mcap",
+    topic: Annotated[
+        str, typer.Option(help="Annotation topic in ROS and MCAP recordings.")
+    ] = DEFAULT_TOPIC,
+) -> None:
+    """Generate demonstrations of a task spec, with their ground truth (truth.json)."""
+    result = synth(spec, output, SynthOptions(demos=demos, seed=seed, format=fmt, topic=topic))
+    truth = result.truth_model
+    _say(
+        f"synth: {_count(result.demos, 'demonstration')} of {truth.task} "
+        f"({_count(result.executions, 'valid execution')}) -> {result.recordings}"
+    )
+    _say(
+        f"synth: truth with {_count(len(truth.sttcs), 'STTC')}, "
+        f"{_count(len(truth.ambiguous), 'ambiguous pair')}, "
+        f"{_count(len(truth.subtasks), 'subtask')} -> {result.truth}"
+    )
 
 
 def main() -> None:

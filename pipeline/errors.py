@@ -18,9 +18,11 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = [
+    "InfeasibleError",
     "InputError",
     "OutputError",
     "PipelineError",
+    "SpecError",
     "UsageError",
 ]
 
@@ -67,3 +69,20 @@ class OutputError(PipelineError):
         self.path = Path(path)
         self.reason = reason
         super().__init__(f"{self.path}: cannot write: {reason}")
+
+
+class InfeasibleError(PipelineError):
+    """A model problem has no solution: constraints that cannot hold together.
+
+    Args:
+        message: What conflicts, in one line.
+        conflicts: The names of the constraints that conflict, for callers to inspect.
+    """
+
+    def __init__(self, message: str, conflicts: tuple[str, ...] = ()) -> None:
+        self.conflicts = conflicts
+        super().__init__(message)
+
+
+class SpecError(PipelineError):
+    """A task spec that is well-formed but names things that do not exist, or is void."""

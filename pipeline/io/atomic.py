@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 from pipeline.errors import OutputError
 
-__all__ = ["atomic_output"]
+__all__ = ["atomic_directory", "atomic_output"]
 
 
 @contextlib.contextmanager
@@ -54,3 +55,37 @@ def _reason(err: OSError, dest: Path) -> str:
     if err.filename is not None and Path(os.fsdecode(err.filename)).parent != dest.parent:
         reason = f"{reason}: {os.fsdecode(err.filename)}"
     return reason
+
+
+@contextlib.contextmanager
+def atomic_directory(dest: Path) -> Iterator[Path]:
+    """Yield a temporary folder beside ``dest``; swap it in for ``dest`` on success.
+
+    A folder cannot be replaced in one atomic step: the old one is first renamed aside,
+    the new one renamed into place, then the old one removed. An interruption leaves
+    either the old folder or the new one at ``dest`` (and at worst a hidden leftover).
+
+    Raises:
+        OutputError: The folder cannot be created or renamed.
+    """
+    try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent))
+    except OSError as err:
+        raise OutputError(dest, _reason(err, dest)) from err
+    try:
+        yield tmp
+        tmp.chmod(0o755)
+        old = None
+        if dest.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".old", dir=dest.parent))
+            dest.replace(old / dest.name)
+        tmp.replace(dest)
+        if old is not None:
+            shutil.rmtree(old)
+    except OSError as err:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise OutputError(dest, _reason(err, dest)) from err
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

@@ -17,6 +17,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from pipeline.io.contracts import load_json_contract, schemas_dir
 from pipeline.model.actions import Observation
+from pipeline.model.timebase import NS_PER_S
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
@@ -38,7 +39,6 @@ __all__ = [
 ACTION_SEGMENT: Final = "ttm_msgs/msg/ActionSegment"
 STRING: Final = "std_msgs/msg/String"
 DEFAULT_TOPIC: Final = "/annotations/action_segments"
-NS_PER_S: Final = 1_000_000_000
 
 
 def time_from_ns(ns: int) -> tuple[int, int]:

@@ -38,9 +38,10 @@ from pipeline.io.messages import (
     ros2_typestore,
     time_from_ns,
 )
-from pipeline.io.readers.bimacs import BIMACS_VERBS, UNKNOWN_VERB, frame_to_ns
+from pipeline.io.readers.bimacs import BIMACS_VERBS, UNKNOWN_VERB
 from pipeline.io.readers.csv_labels import CSV_COLUMNS
 from pipeline.model.actions import Observation
+from pipeline.model.timebase import frame_to_ns
 
 __all__ = [
     "Encoding",
@@ -203,23 +204,22 @@ def _frame(ns: int, fps: int, obs: Observation) -> int:
 
 
 def _bimacs_labels(
-    observations: Sequence[Observation], fps: int, *, drop_objects: bool
+    observations: Sequence[Observation], fps: int, names: Sequence[str] | None
 ) -> list[int | None]:
     """Return [f0, a0, f1, ..., fN] for one hand; gaps between segments become idle."""
+    table = list(names) if names is not None else list(BIMACS_VERBS)
     labels: list[int | None] = []
     for obs in sorted(observations, key=lambda o: o.start_ns):
-        if obs.verb != UNKNOWN_VERB and obs.verb not in BIMACS_VERBS:
+        name = obs.action if names is not None else obs.verb
+        if obs.verb != UNKNOWN_VERB and name not in table:
             msg = f"verb {obs.verb!r} is not a KIT Bimanual Actions verb"
-            raise ValueError(msg)
-        if obs.object and not drop_objects:
-            msg = f"KIT Bimanual Actions labels have no objects ({obs.action!r})"
             raise ValueError(msg)
         first, last = _frame(obs.start_ns, fps, obs), _frame(obs.end_ns, fps, obs)
         if not labels:
             labels.append(first)
         elif labels[-1] != first:
-            labels += [BIMACS_VERBS.index("idle"), first]
-        action = None if obs.verb == UNKNOWN_VERB else BIMACS_VERBS.index(obs.verb)
+            labels += [table.index("idle"), first]
+        action = None if obs.verb == UNKNOWN_VERB else table.index(name)
         labels += [action, last]
     return labels
 
@@ -233,19 +233,25 @@ def write_bimacs(
 ) -> None:
     """Write one demonstration as a KIT Bimanual Actions ground-truth JSON file.
 
-    The format has no objects and fixed verbs: every verb must be one of
-    :data:`~pipeline.io.readers.bimacs.BIMACS_VERBS` or ``unknown``, every time must lie
-    on a frame, and gaps between a hand's segments are written as ``idle``. Objects are
-    an error unless ``drop_objects``.
+    Every time must lie on a frame; gaps between a hand's segments are written as
+    ``idle``. When every action is one of the dataset's verbs without an object, the
+    file is exactly of the dataset's format. Otherwise it carries its own ``labels``
+    table (``idle`` first, then the action ids sorted), which the reader understands, or
+    with ``drop_objects`` the objects are left out and the verbs must be the dataset's.
 
     Raises:
         ValueError: An observation cannot be expressed in the format.
     """
     observations = list(observations)
-    doc = {
-        f"{hand}_hand": _bimacs_labels(
-            [o for o in observations if o.hand == hand], fps, drop_objects=drop_objects
-        )
+    own = {o.action for o in observations if o.verb != UNKNOWN_VERB}
+    plain = drop_objects or all(
+        o.verb in BIMACS_VERBS and not o.object for o in observations if o.verb != UNKNOWN_VERB
+    )
+    names = None if plain else ["idle", *sorted(own - {"idle"})]
+    doc: dict[str, object] = {
+        f"{hand}_hand": _bimacs_labels([o for o in observations if o.hand == hand], fps, names)
         for hand in ("right", "left")
     }
+    if names is not None:
+        doc["labels"] = names
     path.write_text(json.dumps(doc) + "\n", encoding="utf-8")

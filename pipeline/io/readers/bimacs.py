@@ -6,20 +6,25 @@ f_i .. f_(i+1) - 1, i.e. the time interval [f_i / fps, f_(i+1) / fps). Ids 0..13
 dataset's verbs (:data:`BIMACS_VERBS`), ``null`` is an unknown action. The files carry no
 objects and no demo id: the demo id is the file's path relative to the directory the
 user named, without ``.json``.
+
+Relabelled datasets need actions with objects (the paper relabels the Bimacs muesli
+demonstrations so): a file may carry, as a ttm-pipe extension, a top-level
+``"labels"`` list of action ids (``"verb"`` or ``"verb object"``) that the action ids
+index instead of the dataset's verbs. Files of the original dataset have no such key.
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Iterator
-from fractions import Fraction
+from pathlib import Path
 from typing import Any, Final
 
 from pipeline.errors import InputError
-from pipeline.io.messages import NS_PER_S
 from pipeline.io.readers.base import ReadOptions, Recording
 from pipeline.io.records import Record, Rejected, Segment
 from pipeline.model.actions import Observation
+from pipeline.model.timebase import frame_to_ns
 
 __all__ = ["BIMACS_HANDS", "BIMACS_VERBS", "UNKNOWN_VERB", "BimacsReader", "frame_to_ns"]
 
@@ -29,18 +34,6 @@ BIMACS_VERBS: Final = (
 )  # fmt: skip
 UNKNOWN_VERB: Final = "unknown"
 BIMACS_HANDS: Final = {"left_hand": "left", "right_hand": "right"}
-
-
-def frame_to_ns(frame: int, fps: float) -> int:
-    """Return the time of a frame boundary in nanoseconds (half-even rounding).
-
-    >>> frame_to_ns(45, 30)
-    1500000000
-    >>> frame_to_ns(1, 30)
-    33333333
-    """
-    # The decimal text of fps is taken literally: 29.97 means 2997/100, not its float.
-    return round(Fraction(frame * NS_PER_S) / Fraction(str(fps)))
 
 
 class BimacsReader:
@@ -58,8 +51,22 @@ class BimacsReader:
         if not isinstance(doc, dict) or not set(BIMACS_HANDS) <= doc.keys():
             msg = "not a KIT Bimanual Actions label file: expected keys left_hand, right_hand"
             raise InputError(path, msg)
+        names = _label_table(doc.get("labels"), path)
         for key in BIMACS_HANDS:
-            yield from _hand(doc[key], key, recording, options.fps)
+            yield from _hand(doc[key], key, names, recording, options.fps)
+
+
+def _label_table(labels: object, path: Path) -> tuple[tuple[str, str], ...]:
+    """(verb, object) of each action id: the dataset's verbs, or the file's own labels."""
+    if labels is None:
+        return tuple((verb, "") for verb in BIMACS_VERBS)
+    if not isinstance(labels, list) or not all(isinstance(x, str) and x.strip() for x in labels):
+        raise InputError(path, "expected a list of action names", "labels")
+    table = []
+    for label in labels:
+        verb, _, obj = label.strip().partition(" ")
+        table.append((verb, obj.strip()))
+    return tuple(table)
 
 
 def _is_int(value: object) -> bool:
@@ -69,6 +76,7 @@ def _is_int(value: object) -> bool:
 def _hand(
     labels: Any,  # noqa: ANN401 - parsed JSON, checked here
     key: str,
+    names: tuple[tuple[str, str], ...],
     recording: Recording,
     fps: float,
 ) -> Iterator[Record]:
@@ -85,12 +93,13 @@ def _hand(
             yield Rejected(path, record, f"frame boundary {bad[0]!r} is not a frame number")
             continue
         if action is None:
-            verb = UNKNOWN_VERB
-        elif _is_int(action) and 0 <= action < len(BIMACS_VERBS):
-            verb = BIMACS_VERBS[action]
+            verb, obj = UNKNOWN_VERB, ""
+        elif _is_int(action) and 0 <= action < len(names):
+            verb, obj = names[action]
         else:
-            reason = f"action id {action!r} is not null or 0..{len(BIMACS_VERBS) - 1}"
+            reason = f"action id {action!r} is not null or 0..{len(names) - 1}"
             yield Rejected(path, record, reason)
             continue
-        obs = Observation(demo_id, hand, verb, "", frame_to_ns(first, fps), frame_to_ns(last, fps))
+        start, end = frame_to_ns(first, fps), frame_to_ns(last, fps)
+        obs = Observation(demo_id, hand, verb, obj, start, end)
         yield Segment.read(obs, path, record, recording.name)

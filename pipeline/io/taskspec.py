@@ -1,0 +1,48 @@
+"""Reading task specs (TOML, ``schemas/task_spec.schema.json``)."""
+
+from __future__ import annotations
+
+import tomllib
+from functools import cache
+from pathlib import Path
+
+from jsonschema import Draft202012Validator
+from jsonschema.exceptions import best_match
+
+from pipeline.errors import InputError, SpecError
+from pipeline.io.contracts import load_json_contract
+from pipeline.model.taskspec import TaskSpec, task_spec
+
+__all__ = ["TASK_SPEC_CONTRACT", "read_task_spec"]
+
+TASK_SPEC_CONTRACT = "task_spec.schema.json"
+
+
+@cache
+def _validator() -> Draft202012Validator:
+    return Draft202012Validator(load_json_contract(TASK_SPEC_CONTRACT))
+
+
+def read_task_spec(path: Path) -> TaskSpec:
+    """Read, validate and build the task spec in ``path``.
+
+    Raises:
+        InputError: The file is missing, not TOML, breaks the schema (naming the key),
+            or names things that do not exist.
+    """
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as err:
+        raise InputError(path, "no such file") from err
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(path, f"cannot read: {err}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(path, f"not TOML: {err}") from err
+    error = best_match(_validator().iter_errors(data))
+    if error is not None:
+        where = "/".join(str(p) for p in error.absolute_path) or "top level"
+        raise InputError(path, f"does not match the task spec schema: {error.message}", where)
+    try:
+        return task_spec(data)
+    except SpecError as err:
+        raise InputError(path, str(err)) from err

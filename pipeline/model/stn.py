@@ -1,0 +1,105 @@
+"""Simple temporal networks: conjunctions of bounds on differences of time points.
+
+The synthetic task planner (:mod:`pipeline.model.planner`) turns a task spec into one:
+durations, Allen constraints and the one-action-per-hand rule all become bounds
+``lo <= t_j - t_i <= hi``. Such a network is consistent iff its distance graph has no
+negative cycle (Dechter, Meiri & Pearl 1991); the all-pairs shortest paths then give the
+tightest bounds on every difference, which tell which point relations are forced.
+
+The network is kept as its shortest-path matrix and updated incrementally (one
+constraint costs O(n^2), the whole network O(n^3) once): the planner adds constraints one
+at a time while it searches the orders of each hand. networkx's Floyd-Warshall would
+recompute from scratch each time, so the update is written here with numpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from itertools import pairwise
+
+import networkx as nx
+import numpy as np
+from numpy.typing import NDArray
+
+from pipeline.errors import InfeasibleError
+
+__all__ = ["Bound", "TemporalNetwork"]
+
+_TOL = 1e-9  # seconds: rounding of float bounds, far below any label resolution
+
+
+@dataclass(frozen=True, slots=True)
+class Bound:
+    """``lo <= t[j] - t[i] <= hi`` (seconds), with a name to report conflicts by."""
+
+    i: int
+    j: int
+    lo: float
+    hi: float
+    label: str
+
+
+class TemporalNetwork:
+    """A consistent simple temporal network over ``n`` time points.
+
+    ``distance[i, j]`` is the least upper bound on ``t[j] - t[i]`` implied by the bounds
+    added so far (``inf`` when unbounded); ``-distance[j, i]`` is the greatest lower one.
+    Adding a bound that would make the network inconsistent raises
+    :class:`~pipeline.errors.InfeasibleError` naming the bounds of a negative cycle,
+    and leaves the network as it was.
+    """
+
+    def __init__(self, n: int, bounds: Sequence[Bound] = ()) -> None:
+        self.n = n
+        self.bounds: list[Bound] = []
+        self.distance: NDArray[np.float64] = np.full((n, n), np.inf)
+        np.fill_diagonal(self.distance, 0.0)
+        for bound in bounds:
+            self.add(bound)
+
+    def copy(self) -> TemporalNetwork:
+        """Return an independent copy."""
+        other = TemporalNetwork.__new__(TemporalNetwork)
+        other.n = self.n
+        other.bounds = list(self.bounds)
+        other.distance = self.distance.copy()
+        return other
+
+    def add(self, bound: Bound) -> None:
+        """Add ``bound``, tightening every implied bound.
+
+        Raises:
+            InfeasibleError: The bound contradicts the network.
+        """
+        if bound.lo > bound.hi + _TOL:
+            msg = f"{bound.label}: lower bound {bound.lo} exceeds upper bound {bound.hi}"
+            raise InfeasibleError(msg, (bound.label,))
+        d = self.distance
+        # Upper bound t_j - t_i <= hi is the edge i -> j of weight hi; the lower bound is
+        # the edge j -> i of weight -lo. Each new edge can only shorten paths through it.
+        edges = [(bound.i, bound.j, bound.hi), (bound.j, bound.i, -bound.lo)]
+        new = d
+        for u, v, w in edges:
+            if not np.isfinite(w) or w >= new[u, v]:
+                continue
+            if new[v, u] + w < -_TOL:
+                self._raise_conflict(bound)
+            new = np.minimum(new, new[:, [u]] + w + new[[v], :])
+        self.distance = new
+        self.bounds.append(bound)
+
+    def bounds_of(self, i: int, j: int) -> tuple[float, float]:
+        """Return the tightest (lo, hi) with ``lo <= t[j] - t[i] <= hi``."""
+        return float(-self.distance[j, i]), float(self.distance[i, j])
+
+    def _raise_conflict(self, bound: Bound) -> None:
+        graph: nx.DiGraph[int] = nx.DiGraph()
+        for b in [*self.bounds, bound]:
+            for u, v, w in ((b.i, b.j, b.hi), (b.j, b.i, -b.lo)):
+                if np.isfinite(w) and (not graph.has_edge(u, v) or w < graph[u][v]["weight"]):
+                    graph.add_edge(u, v, weight=w, label=b.label)
+        cycle = nx.find_negative_cycle(graph, bound.i)
+        labels = sorted({graph[u][v]["label"] for u, v in pairwise(cycle)})
+        msg = "constraints conflict: " + "; ".join(labels)
+        raise InfeasibleError(msg, tuple(labels))

@@ -1,0 +1,270 @@
+"""Task specs: the synthetic tasks ``ttm-pipe synth`` demonstrates.
+
+A spec names a task's actions (with the hand that does each and a duration
+distribution), its subtasks, Allen constraints between actions (with the distributions
+of their gaps), required subtask orders, alternative ways of doing the task (modes) and
+label noise. :func:`task_spec` builds one from the plain data of a TOML file (after its
+JSON Schema, ``schemas/task_spec.schema.json``, has been checked by the I/O layer) and
+checks what a schema cannot: that every name refers to something that exists.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Final, Literal, cast
+
+from pipeline.errors import SpecError
+from pipeline.model.actions import action_id
+from pipeline.model.allen import Keypoints, Relation, necessary_conditions, point_conditions
+
+__all__ = [
+    "OFFSET_KEYS",
+    "ActionSpec",
+    "ConstraintSpec",
+    "Distribution",
+    "HandSpec",
+    "ModeSpec",
+    "TaskSpec",
+    "task_spec",
+]
+
+HandSpec = Literal["left", "right", "both"]
+
+OFFSET_KEYS: Final[dict[str, Keypoints]] = {
+    "start-start": "ss",
+    "start-end": "se",
+    "end-start": "es",
+    "end-end": "ee",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Distribution:
+    """A normal distribution in seconds, truncated at ``mean +- 3 std``."""
+
+    mean: float
+    std: float
+
+    def support(self, floor: float = -float("inf")) -> tuple[float, float]:
+        """Return (lo, hi) of the truncated distribution, lo raised to ``floor``.
+
+        >>> Distribution(1.0, 0.1).support(floor=0.8)
+        (0.8, 1.3)
+        """
+        lo = max(self.mean - 3 * self.std, floor)
+        return round(lo, 12), round(max(self.mean + 3 * self.std, lo), 12)
+
+
+@dataclass(frozen=True, slots=True)
+class ActionSpec:
+    """One action of the task."""
+
+    verb: str
+    object: str
+    hand: HandSpec
+    duration: Distribution
+    subtask: str
+
+    @property
+    def id(self) -> str:
+        """The action id, ``verb`` or ``verb object``."""
+        return action_id(self.verb, self.object)
+
+
+@dataclass(frozen=True, slots=True)
+class ConstraintSpec:
+    """``a1 relation a2``, with the gap distributions of its strict conditions."""
+
+    a1: str
+    relation: Relation
+    a2: str
+    offsets: Mapping[Keypoints, Distribution] = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        """How errors name the constraint: ``hold cup contains pour milk``."""
+        return f"{self.a1} {self.relation} {self.a2}"
+
+
+@dataclass(frozen=True, slots=True)
+class ModeSpec:
+    """One way of doing the task, drawn with probability proportional to ``weight``."""
+
+    name: str
+    weight: float
+    order: tuple[str, ...] = ()
+    hands: Mapping[str, HandSpec] = field(default_factory=dict)
+    constraints: tuple[ConstraintSpec, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class TaskSpec:
+    """A whole task (see the module docstring); times in seconds."""
+
+    name: str
+    description: str
+    demos: int
+    min_gap: float
+    idle: Distribution
+    subtask_gap: Distribution
+    jitter: float
+    fps: float
+    actions: tuple[ActionSpec, ...]
+    subtasks: tuple[str, ...]
+    constraints: tuple[ConstraintSpec, ...]
+    precedences: tuple[tuple[str, str], ...]
+    modes: tuple[ModeSpec, ...]
+
+    @property
+    def action_ids(self) -> tuple[str, ...]:
+        """Action ids in spec order."""
+        return tuple(a.id for a in self.actions)
+
+    def action(self, action: str) -> ActionSpec:
+        """Return the action with id ``action``."""
+        return next(a for a in self.actions if a.id == action)
+
+    def members(self, subtask: str) -> tuple[str, ...]:
+        """Return the ids of the actions of ``subtask``, in spec order."""
+        return tuple(a.id for a in self.actions if a.subtask == subtask)
+
+    def hands_in(self, mode: ModeSpec) -> dict[str, HandSpec]:
+        """Return the hand of every action in ``mode``."""
+        return {a.id: mode.hands.get(a.id, a.hand) for a in self.actions}
+
+
+def _distribution(data: Mapping[str, Any]) -> Distribution:
+    return Distribution(float(data["mean"]), float(data["std"]))
+
+
+def _constraint(data: Mapping[str, Any], actions: set[str], where: str) -> ConstraintSpec:
+    constraint = ConstraintSpec(
+        a1=data["a1"],
+        relation=data["relation"],
+        a2=data["a2"],
+        offsets={OFFSET_KEYS[k]: _distribution(v) for k, v in data.get("offsets", {}).items()},
+    )
+    for name in (constraint.a1, constraint.a2):
+        if name not in actions:
+            msg = f"{where}: constraint {constraint.label!r} names unknown action {name!r}"
+            raise SpecError(msg)
+    if constraint.a1 == constraint.a2:
+        msg = f"{where}: constraint {constraint.label!r} relates an action to itself"
+        raise SpecError(msg)
+    strict = {
+        k for k in necessary_conditions(constraint.relation)
+        if point_conditions(constraint.relation)[k] != "equals"
+    }  # fmt: skip
+    for key, dist in constraint.offsets.items():
+        if key not in strict:
+            names = [n for n, k in OFFSET_KEYS.items() if k in strict] or ["none"]
+            msg = (
+                f"{where}: constraint {constraint.label!r} has no gap {_offset_name(key)!r}; "
+                f"its gaps are {', '.join(names)}"
+            )
+            raise SpecError(msg)
+        if dist.mean <= 0:
+            msg = f"{where}: gap {_offset_name(key)!r} of {constraint.label!r} must be positive"
+            raise SpecError(msg)
+    return constraint
+
+
+def _offset_name(key: Keypoints) -> str:
+    return next(name for name, k in OFFSET_KEYS.items() if k == key)
+
+
+def _actions(data: Mapping[str, Any]) -> tuple[ActionSpec, ...]:
+    actions = []
+    for item in data["actions"]:
+        spec = ActionSpec(
+            verb=item["verb"],
+            object=item.get("object", ""),
+            hand=item["hand"],
+            duration=_distribution(item["duration"]),
+            subtask=item["subtask"],
+        )
+        if spec.duration.mean <= 0:
+            msg = f"action {spec.id!r}: duration mean must be positive, got {spec.duration.mean}"
+            raise SpecError(msg)
+        actions.append(spec)
+    ids = [a.id for a in actions]
+    if duplicates := sorted({i for i in ids if ids.count(i) > 1}):
+        msg = f"actions given twice: {', '.join(duplicates)}"
+        raise SpecError(msg)
+    return tuple(actions)
+
+
+def _subtasks(data: Mapping[str, Any], actions: tuple[ActionSpec, ...]) -> tuple[str, ...]:
+    subtasks = [s["name"] for s in data["subtasks"]]
+    if duplicates := sorted({s for s in subtasks if subtasks.count(s) > 1}):
+        msg = f"subtasks given twice: {', '.join(duplicates)}"
+        raise SpecError(msg)
+    for action in actions:
+        if action.subtask not in subtasks:
+            msg = f"action {action.id!r} is in unknown subtask {action.subtask!r}"
+            raise SpecError(msg)
+    for subtask in subtasks:
+        if not any(a.subtask == subtask for a in actions):
+            msg = f"subtask {subtask!r} has no actions"
+            raise SpecError(msg)
+    for before, after in ((p["before"], p["after"]) for p in data.get("precedences", [])):
+        for name in (before, after):
+            if name not in subtasks:
+                msg = f"precedence {before!r} before {after!r} names unknown subtask {name!r}"
+                raise SpecError(msg)
+    return tuple(subtasks)
+
+
+def _mode(item: Mapping[str, Any], known: set[str], subtasks: tuple[str, ...]) -> ModeSpec:
+    where = f"mode {item['name']!r}"
+    for name in item.get("order", []):
+        if name not in subtasks:
+            msg = f"{where}: order names unknown subtask {name!r}"
+            raise SpecError(msg)
+    for name in item.get("hands", {}):
+        if name not in known:
+            msg = f"{where}: hands names unknown action {name!r}"
+            raise SpecError(msg)
+    return ModeSpec(
+        name=item["name"],
+        weight=float(item["weight"]),
+        order=tuple(item.get("order", ())),
+        hands=cast("dict[str, HandSpec]", dict(item.get("hands", {}))),
+        constraints=tuple(_constraint(c, known, where) for c in item.get("constraints", [])),
+    )
+
+
+def task_spec(data: Mapping[str, Any]) -> TaskSpec:
+    """Build a :class:`TaskSpec` from schema-valid plain data.
+
+    Raises:
+        SpecError: A name refers to nothing, a duration or gap is not positive, or an
+            action id or subtask is given twice.
+    """
+    actions = _actions(data)
+    subtasks = _subtasks(data, actions)
+    known = {a.id for a in actions}
+    modes = [_mode(m, known, subtasks) for m in data.get("modes", [])]
+    names = [m.name for m in modes]
+    if duplicates := sorted({n for n in names if names.count(n) > 1}):
+        msg = f"modes given twice: {', '.join(duplicates)}"
+        raise SpecError(msg)
+    noise = data.get("noise", {})
+    return TaskSpec(
+        name=data["name"],
+        description=data.get("description", ""),
+        demos=int(data.get("demos", 20)),
+        min_gap=float(data.get("min_gap", 0.25)),
+        idle=_distribution(data.get("idle", {"mean": 0.3, "std": 0.15})),
+        subtask_gap=_distribution(data.get("subtask_gap", {"mean": 0.5, "std": 0.2})),
+        jitter=float(noise.get("jitter", 0.015)),
+        fps=float(noise.get("fps", 30.0)),
+        actions=actions,
+        subtasks=subtasks,
+        constraints=tuple(
+            _constraint(c, known, "constraints") for c in data.get("constraints", [])
+        ),
+        precedences=tuple((p["before"], p["after"]) for p in data.get("precedences", [])),
+        modes=tuple(modes) or (ModeSpec("default", 1.0),),
+    )

@@ -1,0 +1,214 @@
+"""Ground truth of a synthetic task: the constraints a learner should find.
+
+* **specified**: the Allen constraints the spec states for every execution;
+* **entailed**: every further relation between two actions that holds in all valid
+  executions: in each execution's temporal network the signs of all four keypoint
+  differences are forced, and the relation they give is the same in every execution;
+* **ambiguous**: pairs outside these whose commonest relation, classified with the
+  equality margin, holds in at least ``threshold`` of a large sample of
+  demonstrations: scoring neither requires them nor counts them as wrong;
+* the **subtasks**: connected components of the actions under the specified and
+  entailed relations other than before/after (they must be the spec's subtasks);
+* the **subtask precedences**: S_i before S_j when a before-relation links them.
+
+Pairs are reported with ``a1 < a2`` (by id), the relation read from a1 to a2.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from itertools import combinations
+from typing import Any, Final, Literal
+
+import networkx as nx
+
+from pipeline.errors import SpecError
+from pipeline.model.actions import Observation
+from pipeline.model.allen import (
+    KEYPOINTS,
+    RELATIONS,
+    PointRelation,
+    Relation,
+    classify,
+    converse,
+    point_conditions,
+)
+from pipeline.model.planner import Demonstration, Execution, PointIndex, execution_network
+from pipeline.model.stn import TemporalNetwork
+from pipeline.model.taskspec import TaskSpec
+from pipeline.model.timebase import NS_PER_S
+
+__all__ = ["Ambiguous", "Truth", "TruthConstraint", "normalise", "task_truth"]
+
+_TOL: Final = 1e-9
+SEPARATING: Final = frozenset({"before", "after"})
+
+
+@dataclass(frozen=True, slots=True)
+class TruthConstraint:
+    """One true STTC, ``a1 relation a2`` with a1 < a2."""
+
+    a1: str
+    relation: Relation
+    a2: str
+    kind: Literal["specified", "entailed"]
+
+
+@dataclass(frozen=True, slots=True)
+class Ambiguous:
+    """A pair whose commonest relation holds in ``frequency`` of the sampled executions."""
+
+    a1: str
+    relation: Relation
+    a2: str
+    frequency: float
+
+
+@dataclass(frozen=True, slots=True)
+class Truth:
+    """The ground truth of a task (see the module docstring)."""
+
+    task: str
+    actions: tuple[str, ...]
+    sttcs: tuple[TruthConstraint, ...]
+    ambiguous: tuple[Ambiguous, ...]
+    subtasks: tuple[tuple[str, ...], ...]
+    subtask_names: tuple[str, ...]
+    subtask_precedences: tuple[tuple[int, int], ...]
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+
+def normalise(a1: str, relation: Relation, a2: str) -> tuple[str, Relation, str]:
+    """Return the pair with ``a1 < a2``, the relation turned with it.
+
+    >>> normalise("pour milk", "during", "hold cup")
+    ('hold cup', 'contains', 'pour milk')
+    """
+    return (a1, relation, a2) if a1 < a2 else (a2, converse(relation), a1)
+
+
+def _forced_sign(lo: float, hi: float) -> PointRelation | None:
+    if hi < -_TOL:
+        return "before"
+    if lo > _TOL:
+        return "after"
+    if abs(lo) <= _TOL and abs(hi) <= _TOL:
+        return "equals"
+    return None
+
+
+def _forced_relation(
+    network: TemporalNetwork, index: PointIndex, a1: str, a2: str
+) -> Relation | None:
+    """The relation of (a1, a2) if the network forces all four keypoint orders."""
+    signs: dict[str, PointRelation] = {}
+    for key in KEYPOINTS:
+        x, y = index.keypoints(a1, a2, key)
+        sign = _forced_sign(*network.bounds_of(y, x))  # bounds of t_x - t_y
+        if sign is None:
+            return None
+        signs[key] = sign
+    return next((r for r in RELATIONS if point_conditions(r) == signs), None)
+
+
+def _entailed(spec: TaskSpec, executions: Sequence[Execution]) -> dict[tuple[str, str], Relation]:
+    index = PointIndex(spec)
+    pairs = list(combinations(sorted(spec.action_ids), 2))
+    common: dict[tuple[str, str], Relation] | None = None
+    for execution in executions:
+        network = execution_network(spec, execution)
+        forced: dict[tuple[str, str], Relation] = {}
+        for a1, a2 in pairs if common is None else list(common):
+            relation = _forced_relation(network, index, a1, a2)
+            if relation is not None and (common is None or common[(a1, a2)] == relation):
+                forced[(a1, a2)] = relation
+        common = forced
+    return common or {}
+
+
+def _specified(spec: TaskSpec) -> dict[tuple[str, str], Relation]:
+    stated = {normalise(c.a1, c.relation, c.a2) for c in spec.constraints}
+    # A mode constraint that every mode states holds in every execution as well.
+    per_mode = [{normalise(c.a1, c.relation, c.a2) for c in m.constraints} for m in spec.modes]
+    if per_mode:
+        stated |= set.intersection(*per_mode)
+    return {(a1, a2): r for a1, r, a2 in stated}
+
+
+def _relation_in(demo: Demonstration, a1: str, a2: str, eps: float) -> Relation:
+    # A bimanual action is observed in both hands at about the same time: its first
+    # observation (by hand, left first) stands for it.
+    first: dict[str, Observation] = {}
+    for obs in demo.observations:
+        first.setdefault(obs.action, obs)
+    x, y = first[a1], first[a2]
+    return classify(
+        x.start_ns / NS_PER_S, x.end_ns / NS_PER_S, y.start_ns / NS_PER_S, y.end_ns / NS_PER_S, eps
+    )
+
+
+def task_truth(
+    spec: TaskSpec,
+    executions: Sequence[Execution],
+    sample: Sequence[Demonstration],
+    *,
+    epsilon: float = 0.1,
+    threshold: float = 0.8,
+) -> Truth:
+    """Compute the ground truth of ``spec`` from its executions and a sample of demos.
+
+    Raises:
+        SpecError: A subtask of the spec is not one connected component under the true
+            relations other than before/after (its actions would not be learnable as
+            one subtask), or two subtasks are joined by such a relation.
+    """
+    specified = _specified(spec)
+    entailed = {p: r for p, r in _entailed(spec, executions).items() if p not in specified}
+    sttcs = tuple(
+        sorted(
+            [TruthConstraint(a1, r, a2, "specified") for (a1, a2), r in specified.items()]
+            + [TruthConstraint(a1, r, a2, "entailed") for (a1, a2), r in entailed.items()],
+            key=lambda c: (c.a1, c.a2),
+        )
+    )
+    true_pairs = specified.keys() | entailed.keys()
+    ambiguous = []
+    for a1, a2 in combinations(sorted(spec.action_ids), 2):
+        if (a1, a2) in true_pairs or not sample:
+            continue
+        counts = Counter(_relation_in(demo, a1, a2, epsilon) for demo in sample)
+        relation, count = counts.most_common(1)[0]
+        if count / len(sample) >= threshold:
+            ambiguous.append(Ambiguous(a1, relation, a2, round(count / len(sample), 6)))
+    graph: nx.Graph[str] = nx.Graph()
+    graph.add_nodes_from(spec.action_ids)
+    graph.add_edges_from((c.a1, c.a2) for c in sttcs if c.relation not in SEPARATING)
+    components = {frozenset(c) for c in nx.connected_components(graph)}
+    subtasks = tuple(spec.members(s) for s in spec.subtasks)
+    for name, members in zip(spec.subtasks, subtasks, strict=True):
+        if frozenset(members) not in components:
+            joined = next(c for c in components if members[0] in c)
+            msg = (
+                f"subtask {name!r} is not one component of the true relations other than "
+                f"before/after: {members[0]!r} is linked to exactly {sorted(joined)}"
+            )
+            raise SpecError(msg)
+    member_of = {a: i for i, members in enumerate(subtasks) for a in members}
+    precedences = set()
+    for c in sttcs:
+        if c.relation in SEPARATING:
+            first, second = (c.a1, c.a2) if c.relation == "before" else (c.a2, c.a1)
+            if member_of[first] != member_of[second]:
+                precedences.add((member_of[first], member_of[second]))
+    return Truth(
+        task=spec.name,
+        actions=tuple(sorted(spec.action_ids)),
+        sttcs=sttcs,
+        ambiguous=tuple(ambiguous),
+        subtasks=subtasks,
+        subtask_names=spec.subtasks,
+        subtask_precedences=tuple(sorted(precedences)),
+        parameters={"epsilon": epsilon, "threshold": threshold, "samples": len(sample)},
+    )
