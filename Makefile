@@ -11,15 +11,17 @@ STAMP  := $(VENV)/.installed
 # A dataset is a folder of sample_logs/ with an `mcap/` rendition; each of its other
 # folders is the same demonstrations in another format.
 DATASETS := $(patsubst sample_logs/%/mcap,%,$(wildcard sample_logs/*/mcap))
-FORMATS  := $(patsubst sample_logs/%,%,$(wildcard $(foreach d,$(DATASETS),sample_logs/$(d)/*)))
+FORMATS  := $(patsubst sample_logs/%/,%,$(dir $(wildcard $(foreach d,$(DATASETS),sample_logs/$(d)/*/.))))
 KEYPOINTS := $(foreach d,$(DATASETS),build/$(d)/keypoints.parquet) \
              $(foreach f,$(FORMATS),build/$(f)/keypoints.parquet)
+TIMELINES := $(foreach d,$(DATASETS),build/$(d)/timeline.png)
+BENCHMARKS := pouring muesli motor_disassembly
 
-.PHONY: all venv test lint format sample-logs clean
+.PHONY: all venv test lint format sample-logs figures clean
 .DELETE_ON_ERROR:
 .SECONDEXPANSION:
 
-all: $(KEYPOINTS)
+all: $(KEYPOINTS) $(TIMELINES)
 
 venv: $(STAMP)
 
@@ -41,6 +43,9 @@ $(foreach f,$(FORMATS),build/$(f)/keypoints.parquet): build/%/keypoints.parquet:
 		$(STAMP) $$(shell find sample_logs/$$* -type f)
 	$(TTM) extract sample_logs/$* -o $@
 
+build/%/timeline.png: build/%/keypoints.parquet
+	$(TTM) timeline $< -o $@ --count 3 --title "$*: the first 3 demonstrations"
+
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
@@ -54,9 +59,17 @@ format: $(STAMP)
 	$(BIN)/ruff format pipeline tests sample_logs
 	$(BIN)/ruff check --fix pipeline tests sample_logs
 
-# Regenerate sample_logs/ with the real writer libraries (deterministic).
+# Regenerate sample_logs/ with the real writer libraries and `ttm-pipe synth`
+# (deterministic).
 sample-logs: $(STAMP)
 	$(BIN)/python sample_logs/generate.py
+
+# The pictures the README shows, from the bundled benchmarks.
+figures: $(foreach b,$(BENCHMARKS),build/$(b)/keypoints.parquet)
+	mkdir -p sample_logs/figures
+	$(foreach b,$(BENCHMARKS),$(TTM) timeline build/$(b)/keypoints.parquet \
+		-o sample_logs/figures/timeline_$(b).png --count 3 \
+		--title "$(b): 3 synthetic demonstrations" &&) true
 
 clean:
 	rm -rf build

@@ -18,9 +18,15 @@ from rich.markup import escape
 from pipeline._version import __version__
 from pipeline.errors import PipelineError
 from pipeline.io.messages import DEFAULT_TOPIC
+from pipeline.model.constraints import Method
+from pipeline.model.inference import DEFAULT_TAU
+from pipeline.model.mixture import DEFAULT_MIN_STD
 from pipeline.stages.extract import ExtractOptions, extract
+from pipeline.stages.fit import DEFAULT_IGNORE, FitOptions, fit
+from pipeline.stages.infer import DEFAULT_EPSILON, InferOptions, infer
 from pipeline.stages.progress import stderr
 from pipeline.stages.synth import RecordingFormat, SynthOptions, synth
+from pipeline.stages.timeline import timeline
 
 __all__ = ["app", "main"]
 
@@ -133,6 +139,52 @@ def extract_command(
         )
 
 
+@app.command("fit")
+@_handle_errors
+def fit_command(
+    keypoints: Annotated[Path, typer.Argument(help="Keypoint table.", show_default=False)],
+    output: Annotated[Path, typer.Option("--output", "-o", help="APKM file to write (.json).")],
+    ignore: Annotated[
+        str, typer.Option(help="Labels to leave out, comma-separated (verbs or action ids).")
+    ] = ",".join(DEFAULT_IGNORE),
+    min_std: Annotated[
+        float, typer.Option(help="Variance floor of the GMMs as a std, seconds.")
+    ] = DEFAULT_MIN_STD,
+    seed: Annotated[int, typer.Option(help="Seed of the GMM initialisation.")] = 0,
+) -> None:
+    """Fit the Action Pair Keypoint Model: a GMM per keypoint difference of every pair."""
+    labels = tuple(x.strip() for x in ignore.split(",") if x.strip())
+    result = fit(keypoints, output, FitOptions(ignore=labels, min_std=min_std, seed=seed))
+    _say(
+        f"fit: {_count(result.pairs, 'action pair')} of {_count(result.actions, 'action')} "
+        f"from {_count(result.demos, 'demonstration')} -> {result.output}"
+    )
+
+
+@app.command("infer")
+@_handle_errors
+def infer_command(
+    apkm: Annotated[Path, typer.Argument(help="APKM file (apkm.json).", show_default=False)],
+    output: Annotated[
+        Path, typer.Option("--output", "-o", help="Constraints file to write (.json).")
+    ],
+    epsilon: Annotated[float, typer.Option(help="Equality margin, seconds.")] = DEFAULT_EPSILON,
+    tau: Annotated[float, typer.Option(help="Least degree of a candidate STTC.")] = DEFAULT_TAU,
+    method: Annotated[
+        Method, typer.Option(help="apkm: fuzzy relations; symbolic: the crisp baseline.")
+    ] = "apkm",
+) -> None:
+    """Infer contradiction-free STTCs, subtasks and SSTTCs from an APKM."""
+    result = infer(apkm, output, InferOptions(epsilon=epsilon, tau=tau, method=method))
+    model = result.model
+    _say(
+        f"infer: {_count(len(model.sttcs), 'STTC')} "
+        f"({len(model.dropped)} dropped for consistency), "
+        f"{_count(len(model.subtasks), 'subtask')}, {_count(len(model.ssttcs), 'SSTTC')} "
+        f"-> {result.output}"
+    )
+
+
 @app.command("synth")
 @_handle_errors
 def synth_command(
@@ -159,11 +211,34 @@ def synth_command(
         f"synth: {_count(result.demos, 'demonstration')} of {truth.task} "
         f"({_count(result.executions, 'valid execution')}) -> {result.recordings}"
     )
+    specified = sum(c.kind == "specified" for c in truth.sttcs)
     _say(
-        f"synth: truth with {_count(len(truth.sttcs), 'STTC')}, "
-        f"{_count(len(truth.ambiguous), 'ambiguous pair')}, "
-        f"{_count(len(truth.subtasks), 'subtask')} -> {result.truth}"
+        f"synth: truth with {specified} specified and {len(truth.sttcs) - specified} entailed "
+        f"STTCs, {_count(len(truth.ambiguous), 'ambiguous pair')}, "
+        f"{_count(len(truth.subtasks), 'subtask')}, "
+        f"{_count(len(truth.subtask_precedences), 'subtask precedence')} -> {result.truth}"
     )
+
+
+@app.command("timeline")
+@_handle_errors
+def timeline_command(
+    keypoints: Annotated[Path, typer.Argument(help="Keypoint table.", show_default=False)],
+    output: Annotated[
+        Path, typer.Option("--output", "-o", help="Picture to write (.png, .svg or .pdf).")
+    ],
+    demo: Annotated[
+        list[str] | None,
+        typer.Option("--demo", help="Demonstration to draw (repeatable).", show_default=False),
+    ] = None,
+    count: Annotated[
+        int, typer.Option("--count", "-n", help="Without --demo: the first N demonstrations.")
+    ] = 3,
+    title: Annotated[str, typer.Option(help="Title of the figure.")] = "",
+) -> None:
+    """Draw a few demonstrations as timelines, one row per hand."""
+    drawn = timeline(keypoints, output, demo or (), count, title)
+    _say(f"timeline: {_count(len(drawn), 'demonstration')} -> {output}")
 
 
 def main() -> None:

@@ -1,10 +1,16 @@
-"""Write the sample dataset of ``sample_logs/`` with the real writer libraries.
+"""Write the datasets of ``sample_logs/`` with the real writer libraries.
 
-A few demonstrations of a bimanual pouring task, each in every format ``ttm-pipe
-extract`` reads: the left hand approaches, lifts and holds a cup while the right hand
-approaches, lifts and pours milk into it; both place and retreat. Pouring starts about
-0.5 s after the cup is held and ends about 0.5 s before it is placed. Timings vary from
-one demonstration to the next as human ones do, on 30 fps frames (as video annotation
+Two kinds of data:
+
+* ``pouring/``, ``muesli/``, ``motor_disassembly/``: the synthetic benchmarks, made by
+  ``ttm-pipe synth`` from ``specs/*.toml`` (seed 0, the spec's number of
+  demonstrations) in the MCAP format and one other each, with their ``truth.json``;
+* ``formats/``: a reader conformance set, written here by hand. A few demonstrations
+  of a bimanual pouring task, each in every format ``ttm-pipe extract`` reads: the left
+  hand approaches, lifts and holds a cup while the right hand approaches, lifts and
+  pours milk into it; both place and retreat. Pouring starts about 0.5 s after the cup
+  is held and ends about 0.5 s before it is placed. Timings vary from one
+  demonstration to the next as human ones do, on 30 fps frames (as video annotation
 gives them), at epoch times as a ROS recorder logs them.
 
 Run ``python sample_logs/generate.py`` to regenerate (the output is deterministic);
@@ -22,6 +28,7 @@ from pathlib import Path
 from pipeline.io import writers
 from pipeline.io.messages import NS_PER_S
 from pipeline.model.actions import Observation
+from pipeline.stages.synth import RecordingFormat, SynthOptions, synth
 
 FPS = 30
 DEMOS = 6
@@ -78,12 +85,27 @@ def pouring_demo(rng: random.Random, demo_id: str) -> list[tuple[str, str, str, 
     return rows
 
 
-def main() -> None:
-    """Write ``sample_logs/pouring/<format>/`` for every format."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent)
-    args = parser.parse_args()
-    root: Path = args.out / "pouring"
+HERE = Path(__file__).resolve().parent
+# Each benchmark in MCAP and one more format, so that both reader families are used.
+BENCHMARKS: dict[str, RecordingFormat] = {
+    "pouring": "bimacs",
+    "muesli": "ros1",
+    "motor_disassembly": "csv",
+}
+
+
+def write_benchmarks(out: Path) -> None:
+    """Synthesise every benchmark of ``specs/`` into ``out/<name>/``."""
+    for name, other in BENCHMARKS.items():
+        if (out / name).exists():
+            shutil.rmtree(out / name)
+        for fmt in ("mcap", other):
+            synth(HERE / "specs" / f"{name}.toml", out / name, SynthOptions(format=fmt))
+        print(f"wrote the {name} benchmark in mcap and {other} to {out / name}")
+
+
+def write_formats(root: Path) -> None:
+    """Write ``root/<format>/`` for every format extract reads."""
     if root.exists():
         shutil.rmtree(root)
 
@@ -133,6 +155,20 @@ def main() -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         writers.write_bimacs(path, observations, fps=FPS)
     print(f"wrote {DEMOS} demonstrations in {len(layout) + 2} formats to {root}")
+
+
+def main() -> None:
+    """Regenerate ``sample_logs/`` (or ``--out DIR``)."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", type=Path, default=HERE)
+    parser.add_argument(
+        "--only", choices=["formats", "benchmarks"], help="write one kind of data only"
+    )
+    args = parser.parse_args()
+    if args.only != "benchmarks":
+        write_formats(args.out / "formats")
+    if args.only != "formats":
+        write_benchmarks(args.out)
 
 
 if __name__ == "__main__":

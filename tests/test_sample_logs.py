@@ -1,4 +1,4 @@
-"""The bundled sample_logs/: every rendition reads back to the same demonstrations."""
+"""The bundled sample_logs/: the reader conformance set and the synthetic benchmarks."""
 
 from __future__ import annotations
 
@@ -10,10 +10,12 @@ import pandas as pd
 import pytest
 
 from pipeline.io.keypoints import read_keypoints
+from pipeline.io.taskspec import read_task_spec
+from pipeline.io.truth import read_truth
 from pipeline.stages.extract import extract
 
 ROOT = Path(__file__).resolve().parent.parent
-POURING = ROOT / "sample_logs" / "pouring"
+POURING = ROOT / "sample_logs" / "formats"
 RENDITIONS = sorted(p.name for p in POURING.iterdir() if p.is_dir())
 S = 1_000_000_000
 
@@ -67,11 +69,67 @@ def test_pouring_sample_is_the_task_it_claims(tmp_path: Path) -> None:
 
 def test_generate_script_rewrites_the_same_demonstrations(tmp_path: Path) -> None:
     subprocess.run(
-        [sys.executable, str(ROOT / "sample_logs" / "generate.py"), "--out", str(tmp_path)],
+        [
+            sys.executable,
+            str(ROOT / "sample_logs" / "generate.py"),
+            "--out",
+            str(tmp_path),
+            "--only",
+            "formats",
+        ],
         check=True,
         capture_output=True,
     )
     for rendition in RENDITIONS:
-        fresh = _table(tmp_path / "pouring" / rendition, tmp_path / f"{rendition}.parquet")
+        fresh = _table(tmp_path / "formats" / rendition, tmp_path / f"{rendition}.parquet")
         bundled = _table(POURING / rendition, tmp_path / f"{rendition}-bundled.parquet")
         pd.testing.assert_frame_equal(fresh, bundled)
+
+
+BENCHMARKS = {"pouring": "bimacs", "muesli": "ros1", "motor_disassembly": "csv"}
+
+
+@pytest.mark.parametrize(("benchmark", "other"), sorted(BENCHMARKS.items()))
+def test_benchmark_renditions_give_the_same_table(
+    benchmark: str, other: str, tmp_path: Path
+) -> None:
+    root = ROOT / "sample_logs" / benchmark
+    mcap = _table(root / "mcap", tmp_path / "mcap.parquet")
+    table = _table(root / other, tmp_path / "other.parquet")
+    if other == "bimacs":
+        # KIT labels count frames from the start of each video and fill gaps with idle.
+        table = table[table["verb"] != "idle"].reset_index(drop=True)
+        for frame in (mcap, table):
+            origin = frame.groupby("demo_id")["start_ns"].transform("min")
+            frame["start_ns"] -= origin
+            frame["end_ns"] -= origin
+    pd.testing.assert_frame_equal(table, mcap)
+
+
+@pytest.mark.parametrize("benchmark", sorted(BENCHMARKS))
+def test_benchmark_truth_matches_its_spec(benchmark: str) -> None:
+    root = ROOT / "sample_logs" / benchmark
+    truth = read_truth(root / "truth.json")
+    spec = read_task_spec(root / "spec.toml")
+    assert (root / "spec.toml").read_bytes() == (
+        ROOT / "sample_logs" / "specs" / f"{benchmark}.toml"
+    ).read_bytes()
+    assert set(truth.actions) == set(spec.action_ids)
+    assert truth.subtask_names == spec.subtasks
+    recordings = list((root / "mcap").iterdir())
+    assert len(recordings) == spec.demos
+
+
+def test_muesli_truth_has_four_subtasks_and_only_cut_before_pour_banana() -> None:
+    truth = read_truth(ROOT / "sample_logs" / "muesli" / "truth.json")
+    names = list(truth.subtask_names)
+    assert sorted(names) == ["cut banana", "pour banana", "pour cereals", "pour milk"]
+    assert truth.subtask_precedences == ((names.index("cut banana"), names.index("pour banana")),)
+
+
+def test_motor_truth_has_six_subtasks_in_two_equally_likely_modes() -> None:
+    spec = read_task_spec(ROOT / "sample_logs" / "specs" / "motor_disassembly.toml")
+    truth = read_truth(ROOT / "sample_logs" / "motor_disassembly" / "truth.json")
+    assert len(truth.subtasks) == 6
+    assert [m.weight for m in spec.modes] == [1.0, 1.0]
+    assert 14 <= len(spec.actions) <= 20

@@ -2,28 +2,17 @@
 
 from __future__ import annotations
 
-import json
-from functools import cache
 from pathlib import Path
 from typing import Any
 
-from jsonschema import Draft202012Validator
-from jsonschema.exceptions import best_match
-
 from pipeline.errors import InputError
-from pipeline.io.atomic import atomic_output
-from pipeline.io.contracts import load_json_contract
+from pipeline.io.jsonartefact import read_json_artefact, write_json_artefact
 from pipeline.model.truth import Ambiguous, Truth, TruthConstraint
 
 __all__ = ["TRUTH_CONTRACT", "read_truth", "truth_document", "write_truth"]
 
 TRUTH_CONTRACT = "truth.schema.json"
 _TAG = "truth/1"
-
-
-@cache
-def _validator() -> Draft202012Validator:
-    return Draft202012Validator(load_json_contract(TRUTH_CONTRACT))
 
 
 def truth_document(truth: Truth, source: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -50,14 +39,8 @@ def truth_document(truth: Truth, source: dict[str, Any] | None = None) -> dict[s
 
 
 def write_truth(truth: Truth, path: Path, source: dict[str, Any] | None = None) -> None:
-    """Validate and write ``truth`` atomically (stable key order, 2-space indent)."""
-    doc = truth_document(truth, source)
-    error = best_match(_validator().iter_errors(doc))
-    if error is not None:  # pragma: no cover - the model builds valid truths
-        msg = f"truth breaks {TRUTH_CONTRACT}: {error.message}"
-        raise ValueError(msg)
-    with atomic_output(path) as tmp:
-        tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    """Validate and write ``truth`` atomically."""
+    write_json_artefact(truth_document(truth, source), path, TRUTH_CONTRACT)
 
 
 def read_truth(path: Path) -> Truth:
@@ -66,16 +49,7 @@ def read_truth(path: Path) -> Truth:
     Raises:
         InputError: Missing, not JSON, or not matching the schema (naming the key).
     """
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        raise InputError(path, "no such file") from err
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise InputError(path, f"not a JSON file: {err}") from err
-    error = best_match(_validator().iter_errors(doc))
-    if error is not None:
-        where = "/".join(str(p) for p in error.absolute_path) or "top level"
-        raise InputError(path, f"does not match the truth schema: {error.message}", where)
+    doc = read_json_artefact(path, TRUTH_CONTRACT, _TAG)
     subtasks = tuple(tuple(s["actions"]) for s in doc["subtasks"])
     for i, j in doc["subtask_precedences"]:
         if max(i, j) >= len(subtasks):

@@ -148,7 +148,7 @@ def _mode_bounds(spec: TaskSpec, index: PointIndex, mode: ModeSpec) -> list[Boun
     for action in spec.actions:
         s, e = index.start(action.id), index.end(action.id)
         bounds.append(Bound(index.origin, s, 0.0, INF, f"{action.id} starts after the origin"))
-        lo, hi = action.duration.support(floor=spec.min_gap)
+        lo, hi = action.duration.support(floor=spec.duration_floor)
         bounds.append(Bound(s, e, lo, hi, f"duration of {action.id}"))
         first, last = index.span(action.subtask)
         bounds.append(Bound(first, s, 0.0, INF, f"{action.id} is in subtask {action.subtask!r}"))
@@ -261,7 +261,7 @@ def _targets(
         targets.append((i, j, value, 1.0 / max(dist.std, _MIN_WEIGHT_STD)))
 
     for action in spec.actions:
-        value = _draw(rng, action.duration, spec.min_gap)
+        value = _draw(rng, action.duration, spec.duration_floor)
         want(index.start(action.id), index.end(action.id), value, action.duration)
     for constraint in _mode_constraints(spec, mode):
         conditions = point_conditions(constraint.relation)
@@ -275,7 +275,9 @@ def _targets(
             want(index.origin, index.start(order[0]), _draw(rng, spec.idle, 0.0), spec.idle)
         for prev, nxt in pairwise(order):
             want(index.end(prev), index.start(nxt), _draw(rng, spec.idle, 0.0), spec.idle)
-    for before, after, _ in _subtask_orders(spec, mode):
+    # Only subtasks done one right after the other get a pause target; a required
+    # precedence across other subtasks is a bound, not a wish for a short gap.
+    for before, after in pairwise(mode.order):
         value = _draw(rng, spec.subtask_gap, spec.min_gap)
         want(index.span(before)[1], index.span(after)[0], value, spec.subtask_gap)
     return targets

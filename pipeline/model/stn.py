@@ -84,7 +84,7 @@ class TemporalNetwork:
             if not np.isfinite(w) or w >= new[u, v]:
                 continue
             if new[v, u] + w < -_TOL:
-                self._raise_conflict(bound)
+                self._raise_conflict(bound, u, v)
             new = np.minimum(new, new[:, [u]] + w + new[[v], :])
         self.distance = new
         self.bounds.append(bound)
@@ -93,13 +93,23 @@ class TemporalNetwork:
         """Return the tightest (lo, hi) with ``lo <= t[j] - t[i] <= hi``."""
         return float(-self.distance[j, i]), float(self.distance[i, j])
 
-    def _raise_conflict(self, bound: Bound) -> None:
+    def _raise_conflict(self, bound: Bound, u: int, v: int) -> None:
+        # The new edge u -> v closes a negative cycle with a shortest path v -> u of the
+        # network so far (if the bound's other edge had been applied first, it would have
+        # made that path no shorter than lo - hi >= 0). Dijkstra finds the path on the
+        # edge weights reduced by the potential distance[., u] (>= 0 up to rounding,
+        # clipped). Not nx.find_negative_cycle, which can fail next to zero-weight cycles
+        # (networkx #5916), as equality bounds make, nor Bellman-Ford, which can take the
+        # rounding error of a zero-weight cycle for a negative cycle.
+        d = self.distance
         graph: nx.DiGraph[int] = nx.DiGraph()
-        for b in [*self.bounds, bound]:
-            for u, v, w in ((b.i, b.j, b.hi), (b.j, b.i, -b.lo)):
-                if np.isfinite(w) and (not graph.has_edge(u, v) or w < graph[u][v]["weight"]):
-                    graph.add_edge(u, v, weight=w, label=b.label)
-        cycle = nx.find_negative_cycle(graph, bound.i)
-        labels = sorted({graph[u][v]["label"] for u, v in pairwise(cycle)})
+        for b in self.bounds:
+            for x, y, w in ((b.i, b.j, b.hi), (b.j, b.i, -b.lo)):
+                if np.isfinite(w) and np.isfinite(d[y, u]):
+                    reduced = max(0.0, w + d[y, u] - d[x, u])
+                    if not graph.has_edge(x, y) or reduced < graph[x][y]["weight"]:
+                        graph.add_edge(x, y, weight=reduced, label=b.label)
+        path = nx.dijkstra_path(graph, v, u)
+        labels = sorted({bound.label} | {graph[x][y]["label"] for x, y in pairwise(path)})
         msg = "constraints conflict: " + "; ".join(labels)
         raise InfeasibleError(msg, tuple(labels))

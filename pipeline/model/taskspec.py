@@ -106,6 +106,7 @@ class TaskSpec:
     description: str
     demos: int
     min_gap: float
+    min_duration: float
     idle: Distribution
     subtask_gap: Distribution
     jitter: float
@@ -115,6 +116,11 @@ class TaskSpec:
     constraints: tuple[ConstraintSpec, ...]
     precedences: tuple[tuple[str, str], ...]
     modes: tuple[ModeSpec, ...]
+
+    @property
+    def duration_floor(self) -> float:
+        """Least duration (s) of any action: durations are truncated there."""
+        return max(self.min_gap, self.min_duration)
 
     @property
     def action_ids(self) -> tuple[str, ...]:
@@ -256,6 +262,7 @@ def task_spec(data: Mapping[str, Any]) -> TaskSpec:
         description=data.get("description", ""),
         demos=int(data.get("demos", 20)),
         min_gap=float(data.get("min_gap", 0.25)),
+        min_duration=float(data.get("min_duration", 0.4)),
         idle=_distribution(data.get("idle", {"mean": 0.3, "std": 0.15})),
         subtask_gap=_distribution(data.get("subtask_gap", {"mean": 0.5, "std": 0.2})),
         jitter=float(noise.get("jitter", 0.015)),

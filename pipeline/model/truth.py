@@ -3,7 +3,8 @@
 * **specified**: the Allen constraints the spec states for every execution;
 * **entailed**: every further relation between two actions that holds in all valid
   executions: in each execution's temporal network the signs of all four keypoint
-  differences are forced, and the relation they give is the same in every execution;
+  differences are forced, clear of the equality margin and the label noise, and the
+  relation they give is the same in every execution;
 * **ambiguous**: pairs outside these whose commonest relation, classified with the
   equality margin, holds in at least ``threshold`` of a large sample of
   demonstrations: scoring neither requires them nor counts them as wrong;
@@ -89,39 +90,55 @@ def normalise(a1: str, relation: Relation, a2: str) -> tuple[str, Relation, str]
     return (a1, relation, a2) if a1 < a2 else (a2, converse(relation), a1)
 
 
-def _forced_sign(lo: float, hi: float) -> PointRelation | None:
-    if hi < -_TOL:
+def _forced_sign(lo: float, hi: float, margin: float, slack: float) -> PointRelation | None:
+    """The point relation a keypoint difference in [lo, hi] shows in every labelled demo.
+
+    A learner sees a difference through the equality margin and the label noise: it is
+    "before" everywhere only if it stays below -(margin + slack), "equals" only if it
+    stays within margin - slack of zero; anything else can be seen two ways.
+    """
+    if hi < -(margin + slack) - _TOL:
         return "before"
-    if lo > _TOL:
+    if lo > margin + slack + _TOL:
         return "after"
-    if abs(lo) <= _TOL and abs(hi) <= _TOL:
+    if lo >= -(margin - slack) - _TOL and hi <= margin - slack + _TOL:
         return "equals"
     return None
 
 
 def _forced_relation(
-    network: TemporalNetwork, index: PointIndex, a1: str, a2: str
+    network: TemporalNetwork,
+    index: PointIndex,
+    pair: tuple[str, str],
+    clearance: tuple[float, float],
 ) -> Relation | None:
-    """The relation of (a1, a2) if the network forces all four keypoint orders."""
+    """The relation of ``pair`` if the network forces all four keypoint orders.
+
+    ``clearance`` is (equality margin, label noise slack), see :func:`_forced_sign`.
+    """
     signs: dict[str, PointRelation] = {}
     for key in KEYPOINTS:
-        x, y = index.keypoints(a1, a2, key)
-        sign = _forced_sign(*network.bounds_of(y, x))  # bounds of t_x - t_y
+        x, y = index.keypoints(*pair, key)
+        sign = _forced_sign(*network.bounds_of(y, x), *clearance)  # bounds of t_x - t_y
         if sign is None:
             return None
         signs[key] = sign
     return next((r for r in RELATIONS if point_conditions(r) == signs), None)
 
 
-def _entailed(spec: TaskSpec, executions: Sequence[Execution]) -> dict[tuple[str, str], Relation]:
+def _entailed(
+    spec: TaskSpec, executions: Sequence[Execution], margin: float
+) -> dict[tuple[str, str], Relation]:
     index = PointIndex(spec)
+    # Jitter is truncated at 2 std on each keypoint, rounding moves each by < 1/2 frame.
+    slack = 4 * spec.jitter + 1 / spec.fps
     pairs = list(combinations(sorted(spec.action_ids), 2))
     common: dict[tuple[str, str], Relation] | None = None
     for execution in executions:
         network = execution_network(spec, execution)
         forced: dict[tuple[str, str], Relation] = {}
         for a1, a2 in pairs if common is None else list(common):
-            relation = _forced_relation(network, index, a1, a2)
+            relation = _forced_relation(network, index, (a1, a2), (margin, slack))
             if relation is not None and (common is None or common[(a1, a2)] == relation):
                 forced[(a1, a2)] = relation
         common = forced
@@ -144,9 +161,20 @@ def _relation_in(demo: Demonstration, a1: str, a2: str, eps: float) -> Relation:
     for obs in demo.observations:
         first.setdefault(obs.action, obs)
     x, y = first[a1], first[a2]
-    return classify(
-        x.start_ns / NS_PER_S, x.end_ns / NS_PER_S, y.start_ns / NS_PER_S, y.end_ns / NS_PER_S, eps
-    )
+    try:
+        return classify(
+            x.start_ns / NS_PER_S,
+            x.end_ns / NS_PER_S,
+            y.start_ns / NS_PER_S,
+            y.end_ns / NS_PER_S,
+            eps,
+        )
+    except ValueError as err:
+        msg = (
+            f"{demo.demo_id}: {a1!r} and {a2!r} have no relation with the equality margin "
+            f"{eps} s ({err}); make the shorter action last longer (min_duration)"
+        )
+        raise SpecError(msg) from err
 
 
 def task_truth(
@@ -165,7 +193,9 @@ def task_truth(
             one subtask), or two subtasks are joined by such a relation.
     """
     specified = _specified(spec)
-    entailed = {p: r for p, r in _entailed(spec, executions).items() if p not in specified}
+    entailed = {
+        p: r for p, r in _entailed(spec, executions, epsilon).items() if p not in specified
+    }
     sttcs = tuple(
         sorted(
             [TruthConstraint(a1, r, a2, "specified") for (a1, a2), r in specified.items()]

@@ -1,0 +1,153 @@
+"""The Python API: learn a task model in a notebook or in robot code.
+
+>>> import pipeline
+>>> keypoints = pipeline.load_keypoints("build/pouring/keypoints.parquet")  # doctest: +SKIP
+>>> model = pipeline.learn(keypoints)  # doctest: +SKIP
+>>> model.relation("hold cup", "pour milk")  # doctest: +SKIP
+('contains', 0.98...)
+
+The command-line stages run the same functions (:func:`pipeline.stages.fit.fit_table`,
+:func:`pipeline.model.inference.infer_constraints`); :meth:`TaskModel.save` writes the
+same ``apkm.json`` and ``constraints.json`` as ``ttm-pipe fit`` and ``ttm-pipe infer``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+
+from pipeline.errors import InputError
+from pipeline.io.apkm import read_apkm, write_apkm
+from pipeline.io.constraints import read_constraints, write_constraints
+from pipeline.io.digest import sha256_of
+from pipeline.io.keypoints import keypoint_schema, read_keypoints, table_violations
+from pipeline.model.allen import Relation, converse
+from pipeline.model.apkm import APKM
+from pipeline.model.constraints import SSTTC, Method, TaskConstraints
+from pipeline.model.inference import DEFAULT_TAU, infer_constraints
+from pipeline.model.mixture import DEFAULT_MIN_STD
+from pipeline.stages.fit import DEFAULT_IGNORE, FitOptions, fit_table
+from pipeline.stages.infer import DEFAULT_EPSILON, InferOptions
+
+__all__ = ["TaskModel", "learn", "load_keypoints"]
+
+_IN_MEMORY = "<DataFrame>"
+
+
+def load_keypoints(source: pd.DataFrame | Path | str) -> pd.DataFrame:
+    """Return a checked keypoint table from a ``keypoints.parquet`` file or a DataFrame.
+
+    A DataFrame needs the columns of ``schemas/keypoints.schema.json``; ``seq_idx``,
+    ``action`` and ``source`` are filled in when missing, and the rows are sorted.
+
+    Raises:
+        InputError: The file or DataFrame breaks the keypoint table's rules.
+    """
+    if not isinstance(source, pd.DataFrame):
+        return read_keypoints(source)
+    frame = source.copy()
+    if "action" not in frame:
+        frame["action"] = [
+            f"{v} {o}" if o else v for v, o in zip(frame["verb"], frame["object"], strict=True)
+        ]
+    if "source" not in frame:
+        frame["source"] = _IN_MEMORY
+    frame = frame.sort_values(
+        ["demo_id", "hand", "start_ns", "end_ns", "action", "source"], kind="stable"
+    ).reset_index(drop=True)
+    if "seq_idx" not in frame:
+        frame["seq_idx"] = frame.groupby(["demo_id", "hand"]).cumcount().astype("int32")
+    names = keypoint_schema().names
+    try:
+        frame = pa.Table.from_pandas(
+            frame[names], schema=keypoint_schema(), preserve_index=False
+        ).to_pandas()
+    except (KeyError, pa.ArrowException) as err:
+        raise InputError(_IN_MEMORY, f"not a keypoint table: {err}") from err
+    if violations := table_violations(frame):
+        row, rule, reason = violations[0]
+        raise InputError(_IN_MEMORY, f"breaks rule {rule}: {reason}", f"row {row}")
+    return frame
+
+
+@dataclass(frozen=True, slots=True)
+class TaskModel:
+    """A learned temporal task model: the APKM and the constraints inferred from it."""
+
+    apkm: APKM
+    constraints: TaskConstraints
+
+    @property
+    def actions(self) -> tuple[str, ...]:
+        """The actions of the task, sorted."""
+        return self.constraints.actions
+
+    @property
+    def subtasks(self) -> tuple[tuple[str, ...], ...]:
+        """The subtasks: groups of actions tied by relations other than before/after."""
+        return self.constraints.subtasks
+
+    def relation(self, a1: str, a2: str) -> tuple[Relation, float] | None:
+        """The STTC between ``a1`` and ``a2`` read from a1 to a2, with its degree."""
+        for c in self.constraints.sttcs:
+            if (c.a1, c.a2) == (a1, a2):
+                return c.relation, c.degree
+            if (c.a1, c.a2) == (a2, a1):
+                return converse(c.relation), c.degree
+        return None
+
+    def degrees(self, a1: str, a2: str) -> dict[Relation, float]:
+        """The degree of every Allen relation of (a1, a2), read from a1 to a2."""
+        for p in self.constraints.relations:
+            if (p.a1, p.a2) == (a1, a2):
+                return dict(p.degrees)
+            if (p.a1, p.a2) == (a2, a1):
+                return {converse(r): d for r, d in p.degrees.items()}
+        return {}
+
+    def ssttcs(self, a1: str, a2: str) -> list[SSTTC]:
+        """The SSTTCs of the pair, as stored (a1 < a2)."""
+        pair = tuple(sorted((a1, a2)))
+        return [s for s in self.constraints.ssttcs if (s.a1, s.a2) == pair]
+
+    def save(self, folder: Path | str) -> tuple[Path, Path]:
+        """Write ``apkm.json`` and ``constraints.json`` into ``folder``."""
+        folder = Path(folder)
+        apkm_path, constraints_path = folder / "apkm.json", folder / "constraints.json"
+        write_apkm(self.apkm, apkm_path, {"path": _IN_MEMORY, "sha256": "0" * 64})
+        write_constraints(
+            self.constraints,
+            constraints_path,
+            {"path": str(apkm_path), "sha256": sha256_of(apkm_path)},
+        )
+        return apkm_path, constraints_path
+
+    @classmethod
+    def load(cls, folder: Path | str) -> TaskModel:
+        """Read a model written by :meth:`save` (or by ``ttm-pipe fit`` and ``infer``)."""
+        folder = Path(folder)
+        apkm, _ = read_apkm(folder / "apkm.json")
+        return cls(apkm, read_constraints(folder / "constraints.json"))
+
+
+def learn(  # noqa: PLR0913 - keyword-only options of a user-facing call
+    keypoints: pd.DataFrame | Path | str,
+    *,
+    epsilon: float = DEFAULT_EPSILON,
+    tau: float = DEFAULT_TAU,
+    method: Method = "apkm",
+    ignore: tuple[str, ...] = DEFAULT_IGNORE,
+    min_std: float = DEFAULT_MIN_STD,
+) -> TaskModel:
+    """Learn the task model of a keypoint table: fit the APKM, then infer the constraints.
+
+    Raises:
+        InputError: The keypoints break the table's rules.
+        UsageError: A parameter is out of range.
+    """
+    InferOptions(epsilon=epsilon, tau=tau, method=method).check()
+    apkm = fit_table(load_keypoints(keypoints), FitOptions(ignore=ignore, min_std=min_std))
+    return TaskModel(apkm, infer_constraints(apkm, epsilon=epsilon, tau=tau, method=method))

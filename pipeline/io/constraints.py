@@ -1,0 +1,110 @@
+"""``constraints.json``: the learned task constraints (``schemas/constraints.schema.json``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Final
+
+from pipeline.errors import InputError
+from pipeline.io.jsonartefact import plain, read_json_artefact, write_json_artefact
+from pipeline.model.allen import RELATIONS
+from pipeline.model.constraints import SSTTC, STTC, Dropped, PairDegrees, TaskConstraints
+
+__all__ = ["CONSTRAINTS_CONTRACT", "read_constraints", "write_constraints"]
+
+CONSTRAINTS_CONTRACT: Final = "constraints.schema.json"
+_TAG: Final = "constraints/1"
+
+
+def _sttc(c: STTC) -> dict[str, Any]:
+    return {"a1": c.a1, "relation": c.relation, "a2": c.a2, "degree": float(c.degree)}
+
+
+def constraints_document(model: TaskConstraints, source: dict[str, str]) -> dict[str, Any]:
+    """Return the JSON document of ``model``."""
+    return {
+        "schema": _TAG,
+        "parameters": plain(dict(model.parameters)),
+        "input": source,
+        "actions": list(model.actions),
+        "relations": [
+            {"a1": p.a1, "a2": p.a2, "degrees": {r: float(p.degrees[r]) for r in RELATIONS}}
+            for p in model.relations
+        ],
+        "sttcs": [_sttc(c) for c in model.sttcs],
+        "dropped": [
+            {**_sttc(d.candidate), "conflicts_with": [_sttc(c) for c in d.conflicts_with]}
+            for d in model.dropped
+        ],
+        "subtasks": [list(s) for s in model.subtasks],
+        "subtask_precedences": [list(p) for p in model.subtask_precedences],
+        "ssttcs": [
+            {
+                "a1": s.a1,
+                "a2": s.a2,
+                "relation": s.relation,
+                "keypoints": s.keypoints,
+                "mean": float(s.mean),
+                "std": float(s.std),
+                "weight": float(s.weight),
+                "n": s.n,
+            }
+            for s in model.ssttcs
+        ],
+        "durations": {a: dict(d) for a, d in sorted(model.durations.items())},
+    }
+
+
+def write_constraints(model: TaskConstraints, path: Path, source: dict[str, str]) -> None:
+    """Write ``model`` atomically, with the APKM file it was inferred from."""
+    write_json_artefact(constraints_document(model, source), path, CONSTRAINTS_CONTRACT)
+
+
+def _read_sttc(doc: dict[str, Any]) -> STTC:
+    return STTC(doc["a1"], doc["relation"], doc["a2"], doc["degree"])
+
+
+def read_constraints(path: Path) -> TaskConstraints:
+    """Read and check a constraints file.
+
+    Raises:
+        InputError: Missing, not of this version, breaks the schema, or names an action
+            or subtask that is not in it.
+    """
+    doc = read_json_artefact(path, CONSTRAINTS_CONTRACT, _TAG)
+    actions = set(doc["actions"])
+    for key in ("sttcs", "ssttcs", "relations"):
+        for i, item in enumerate(doc[key]):
+            for name in (item["a1"], item["a2"]):
+                if name not in actions:
+                    raise InputError(path, f"unknown action {name!r}", f"{key}/{i}")
+    subtasks = tuple(tuple(s) for s in doc["subtasks"])
+    for i, (a, b) in enumerate(doc["subtask_precedences"]):
+        if max(a, b) >= len(subtasks):
+            raise InputError(path, f"[{a}, {b}] names no subtask", f"subtask_precedences/{i}")
+    return TaskConstraints(
+        actions=tuple(doc["actions"]),
+        relations=tuple(PairDegrees(p["a1"], p["a2"], p["degrees"]) for p in doc["relations"]),
+        sttcs=tuple(_read_sttc(c) for c in doc["sttcs"]),
+        dropped=tuple(
+            Dropped(_read_sttc(d), tuple(_read_sttc(c) for c in d["conflicts_with"]))
+            for d in doc["dropped"]
+        ),
+        subtasks=subtasks,
+        subtask_precedences=tuple((a, b) for a, b in doc["subtask_precedences"]),
+        ssttcs=tuple(
+            SSTTC(
+                s["a1"],
+                s["a2"],
+                s["relation"],
+                s["keypoints"],
+                s["mean"],
+                s["std"],
+                s["weight"],
+                s["n"],
+            )
+            for s in doc["ssttcs"]
+        ),
+        durations=doc["durations"],
+        parameters=doc["parameters"],
+    )

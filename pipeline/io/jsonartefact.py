@@ -1,0 +1,85 @@
+"""JSON artefacts (apkm.json, constraints.json, truth.json): validated both ways.
+
+Every JSON artefact has a JSON Schema in ``schemas/`` and a ``"schema": "<name>/<version>"``
+tag. Reading checks the tag first (a clear "wrong version" beats a list of schema
+errors), then the schema, and names the key at fault; writing validates too (a failure
+there is a bug) and goes through a temporary file. Keys are written in a fixed order and
+floats by ``repr``, so the same artefact always gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, is_dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+from jsonschema import Draft202012Validator
+from jsonschema.exceptions import best_match
+
+from pipeline.errors import InputError
+from pipeline.io.atomic import atomic_output
+from pipeline.io.contracts import load_json_contract
+
+__all__ = ["plain", "read_json_artefact", "write_json_artefact"]
+
+
+@cache
+def _validator(contract: str) -> Draft202012Validator:
+    return Draft202012Validator(load_json_contract(contract))
+
+
+def read_json_artefact(path: Path, contract: str, tag: str) -> dict[str, Any]:
+    """Read ``path`` and check it against ``schemas/<contract>`` and its ``tag``.
+
+    Raises:
+        InputError: Missing, not JSON, of another kind or version, or not matching the
+            schema (the record names the key at fault).
+    """
+    try:
+        doc: Any = json.loads(path.read_bytes())
+    except FileNotFoundError as err:
+        raise InputError(path, "no such file") from err
+    except IsADirectoryError as err:
+        raise InputError(path, "is a directory, not a JSON file") from err
+    except OSError as err:
+        raise InputError(path, f"cannot read: {err.strerror or err}") from err
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise InputError(path, f"not a JSON file: {err}") from err
+    found = doc.get("schema") if isinstance(doc, dict) else None
+    if found != tag:
+        kind = tag.split("/", maxsplit=1)[0]
+        msg = f"not a {kind} file of version {tag} (its schema tag is {found!r})"
+        raise InputError(path, msg, "schema")
+    error = best_match(_validator(contract).iter_errors(doc))
+    if error is not None:
+        where = "/".join(str(p) for p in error.absolute_path) or "top level"
+        raise InputError(path, f"does not match {contract}: {error.message}", where)
+    result: dict[str, Any] = doc
+    return result
+
+
+def write_json_artefact(doc: dict[str, Any], path: Path, contract: str) -> None:
+    """Validate ``doc`` against ``schemas/<contract>`` and write it atomically.
+
+    Raises:
+        ValueError: ``doc`` breaks the schema (a bug of the caller).
+        OutputError: The file cannot be written.
+    """
+    error = best_match(_validator(contract).iter_errors(doc))
+    if error is not None:
+        where = "/".join(str(p) for p in error.absolute_path) or "top level"
+        msg = f"artefact breaks {contract} at {where}: {error.message}"
+        raise ValueError(msg)
+    with atomic_output(path) as tmp:
+        tmp.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+
+
+def plain(value: Any) -> Any:  # noqa: ANN401 - parameters are free-form JSON
+    """Return ``value`` with dataclasses (at any depth of dicts) turned into dicts."""
+    if is_dataclass(value) and not isinstance(value, type):
+        return asdict(value)
+    if isinstance(value, dict):
+        return {k: plain(v) for k, v in value.items()}
+    return value

@@ -1,0 +1,190 @@
+"""The Action Pair Keypoint Model (APKM), the paper's "Aggregating Demonstration Data".
+
+For every unordered pair of distinct actions {a1, a2} (a1 < a2 by id), the keypoint
+differences of every pair of their observations in the same demonstration, from either
+hand: ss = s_j - s_k, se = s_j - e_k, es = e_j - s_k, ee = e_j - e_k (seconds), with o_j
+an observation of a1 and o_k one of a2. Each of the four sample sets gets a 1-D GMM
+(:mod:`pipeline.model.mixture`). The APKM of (a2, a1) is the mirror of that of (a1, a2):
+(ss, se, es, ee) of (a2, a1) = (-ss, -es, -se, -ee) of (a1, a2).
+
+The samples stay in the model, aligned by observation pair (row i of each set comes
+from the same two observations): the pure-symbolic baseline classifies them crisply.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from itertools import combinations
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pipeline.model.allen import KEYPOINTS, Keypoints, mirror
+from pipeline.model.mixture import Mixture, MixtureConfig, fit_mixture
+
+__all__ = [
+    "APKM",
+    "DurationStats",
+    "PairModel",
+    "fit_apkm",
+    "keypoint_differences",
+    "mirror_samples",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class DurationStats:
+    """Durations (s) of one action's observations."""
+
+    n: int
+    mean: float
+    std: float
+    min: float
+    max: float
+
+
+@dataclass(frozen=True, slots=True)
+class PairModel:
+    """The APKM of one ordered action pair.
+
+    Attributes:
+        a1, a2: The actions.
+        samples: keypoints -> (m,) differences in seconds, aligned by observation pair.
+        mixtures: keypoints -> the GMM of those samples.
+    """
+
+    a1: str
+    a2: str
+    samples: Mapping[Keypoints, NDArray[np.float64]]
+    mixtures: Mapping[Keypoints, Mixture]
+
+    @property
+    def n(self) -> int:
+        """Number of observation pairs."""
+        return len(self.samples["ss"])
+
+    def mirrored(self) -> PairModel:
+        """The APKM of (a2, a1): each set negated and moved to its mirrored keypoints."""
+        return PairModel(
+            self.a2,
+            self.a1,
+            {k: -self.samples[mirror(k)] for k in KEYPOINTS},
+            {k: _negated(self.mixtures[mirror(k)]) for k in KEYPOINTS},
+        )
+
+
+def _negated(m: Mixture) -> Mixture:
+    order = np.argsort(-m.means, kind="stable")
+    return Mixture(m.weights[order], -m.means[order], m.stds[order], m.n, m.bic, m.converged)
+
+
+@dataclass(frozen=True, slots=True)
+class APKM:
+    """Every action pair's model, and each action's duration statistics.
+
+    ``pairs`` holds (a1, a2) with a1 < a2 only; :meth:`pair` returns either order.
+    """
+
+    actions: tuple[str, ...]
+    pairs: Mapping[tuple[str, str], PairModel]
+    durations: Mapping[str, DurationStats]
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+    def pair(self, a1: str, a2: str) -> PairModel | None:
+        """The model of (a1, a2) in that order, or ``None`` if they never co-occurred."""
+        if a1 < a2:
+            return self.pairs.get((a1, a2))
+        model = self.pairs.get((a2, a1))
+        return model.mirrored() if model is not None else None
+
+
+def keypoint_differences(
+    demo: Sequence[str],
+    action: Sequence[str],
+    start: NDArray[np.float64],
+    end: NDArray[np.float64],
+) -> dict[tuple[str, str], dict[Keypoints, NDArray[np.float64]]]:
+    """Collect the four keypoint differences of every action pair.
+
+    Args:
+        demo: (n,) demo id of each observation.
+        action: (n,) action id of each observation.
+        start: (n,) start times, seconds (any origin per demo).
+        end: (n,) end times, seconds.
+
+    Returns:
+        (a1, a2) with a1 < a2 -> {ss, se, es, ee} -> (m,) differences, m the number of
+        observation pairs over all demonstrations, in demo order then observation order.
+
+    >>> d = keypoint_differences(
+    ...     ["d", "d"], ["b", "a"], np.array([1.0, 0.0]), np.array([2.0, 0.5])
+    ... )
+    >>> {k: v.tolist() for k, v in d[("a", "b")].items()}
+    {'ss': [-1.0], 'se': [-2.0], 'es': [-0.5], 'ee': [-1.5]}
+    """
+    by_demo: dict[str, dict[str, list[int]]] = {}
+    for i, (d, a) in enumerate(zip(demo, action, strict=True)):
+        by_demo.setdefault(d, {}).setdefault(a, []).append(i)
+    parts: dict[tuple[str, str], dict[Keypoints, list[NDArray[np.float64]]]] = {}
+    for d in sorted(by_demo):
+        rows = by_demo[d]
+        for a1, a2 in combinations(sorted(rows), 2):
+            j, k = np.array(rows[a1]), np.array(rows[a2])
+            s1, e1 = start[j][:, None], end[j][:, None]
+            s2, e2 = start[k][None, :], end[k][None, :]
+            diffs = {"ss": s1 - s2, "se": s1 - e2, "es": e1 - s2, "ee": e1 - e2}
+            sets = parts.setdefault((a1, a2), {key: [] for key in KEYPOINTS})
+            for key in KEYPOINTS:
+                sets[key].append(diffs[key].ravel())
+    return {
+        pair: {key: np.concatenate(chunks) for key, chunks in sets.items()}
+        for pair, sets in sorted(parts.items())
+    }
+
+
+def mirror_samples(
+    samples: Mapping[Keypoints, NDArray[np.float64]],
+) -> dict[Keypoints, NDArray[np.float64]]:
+    """The samples of (a2, a1) from those of (a1, a2)."""
+    return {k: -samples[mirror(k)] for k in KEYPOINTS}
+
+
+def fit_apkm(  # noqa: PLR0913 - the four parallel columns of the observations
+    demo: Sequence[str],
+    action: Sequence[str],
+    start: NDArray[np.float64],
+    end: NDArray[np.float64],
+    *,
+    config: MixtureConfig | None = None,
+    fitter: Callable[[NDArray[np.float64], MixtureConfig], Mixture] = fit_mixture,
+    on_pair: Callable[[], None] | None = None,
+) -> APKM:
+    """Fit the APKM of a set of observations (arrays as in :func:`keypoint_differences`).
+
+    ``on_pair`` is called after each pair is fitted (for progress displays).
+    """
+    config = config or MixtureConfig()
+    differences = keypoint_differences(demo, action, start, end)
+    pairs = {}
+    for (a1, a2), samples in differences.items():
+        mixtures = {key: fitter(samples[key], config) for key in KEYPOINTS}
+        pairs[(a1, a2)] = PairModel(a1, a2, samples, mixtures)
+        if on_pair is not None:
+            on_pair()
+    durations = {}
+    actions = np.asarray(action)
+    length = np.asarray(end, dtype=np.float64) - np.asarray(start, dtype=np.float64)
+    for a in sorted(set(action)):
+        d = length[actions == a]
+        durations[a] = DurationStats(
+            int(d.size), float(d.mean()), float(d.std()), float(d.min()), float(d.max())
+        )
+    return APKM(tuple(sorted(set(action))), pairs, durations, {"mixture": config})
+
+
+def pair_count(actions: Iterable[str]) -> int:
+    """Number of unordered pairs of distinct actions."""
+    n = len(set(actions))
+    return n * (n - 1) // 2

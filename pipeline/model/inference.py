@@ -1,0 +1,446 @@
+"""Inferring symbolic and subsymbolic temporal task constraints from an APKM.
+
+The paper's sections "Inferring Symbolic Temporal Task Constraints" and "Inferring
+Subsymbolic Temporal Task Constraints", with DESIGN.md ("Infer", "Baseline") fixing
+what the paper leaves to its earlier work:
+
+1. **Degrees** of every co-occurring action pair to the 13 Allen relations: fuzzy ones
+   from the GMMs (:func:`pipeline.model.fuzzy.allen_degrees`), or, for the
+   pure-symbolic baseline, the relative frequency of each crisp relation over the
+   observation pairs (:func:`symbolic_degrees`).
+2. **STTCs** (:func:`assign_sttcs`): each pair's best relation is a candidate when its
+   degree reaches ``tau``; candidates are taken greedily by falling degree, and one that
+   would make the network of chosen relations path-inconsistent under Allen's
+   composition table is dropped. The chosen relations are atomic and every other pair is
+   unconstrained; such networks lie in the ORD-Horn class, where path consistency
+   decides consistency (Nebel & Bürckert 1995), so the result is realisable.
+3. **Subtasks** (:func:`find_subtasks`): connected components under the STTCs other
+   than before/after, and the precedences the before-STTCs give between them.
+4. **SSTTCs** (:func:`find_ssttcs`): for each necessary condition of an STTC, the
+   heaviest GMM component whose mean has the sign the condition asks for.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import deque
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from functools import lru_cache
+from typing import Any, Final
+
+import networkx as nx
+import numpy as np
+
+from pipeline.model.allen import (
+    ALL,
+    KEYPOINTS,
+    RELATIONS,
+    Keypoints,
+    PointRelation,
+    Relation,
+    compose_masks,
+    converse_mask,
+    mask,
+    necessary_conditions,
+    point_conditions,
+)
+from pipeline.model.apkm import APKM, PairModel
+from pipeline.model.constraints import SSTTC, STTC, Dropped, Method, PairDegrees, TaskConstraints
+from pipeline.model.fuzzy import DEFAULT_EPSILON, allen_degrees, check_epsilon
+from pipeline.model.mixture import Mixture
+
+__all__ = [
+    "DEFAULT_TAU",
+    "KEYPOINT_NAMES",
+    "assign_sttcs",
+    "find_ssttcs",
+    "find_subtasks",
+    "infer_constraints",
+    "pair_degrees",
+    "path_consistent",
+    "select_component",
+    "symbolic_degrees",
+]
+
+DEFAULT_TAU: Final = 0.5
+"""Least degree a pair's best relation needs to become a candidate STTC; the threshold
+sweep in the README is what chooses this value."""
+
+KEYPOINT_NAMES: Final[dict[Keypoints, str]] = {
+    "ss": "start-start",
+    "se": "start-end",
+    "es": "end-start",
+    "ee": "end-end",
+}
+"""How :class:`~pipeline.model.constraints.SSTTC` names the keypoint differences."""
+
+_SEPARATING: Final = frozenset({"before", "after"})
+_POINT_CODE: Final[dict[PointRelation, int]] = {"before": 0, "equals": 1, "after": 2}
+# The four point relations of a row as a base-3 number (ss most significant) -> index
+# of the relation they define in RELATIONS, -1 for the 81 - 13 combinations of none.
+_ROW_RELATION: Final = np.full(3 ** len(KEYPOINTS), -1, dtype=np.int64)
+for _i, _r in enumerate(RELATIONS):
+    _code = 0
+    for _k in KEYPOINTS:
+        _code = 3 * _code + _POINT_CODE[point_conditions(_r)[_k]]
+    _ROW_RELATION[_code] = _i
+
+# Masks met in propagation repeat a lot; compose_masks walks up to 13 x 13 table cells.
+_compose = lru_cache(maxsize=1 << 16)(compose_masks)
+_converse = lru_cache(maxsize=ALL + 1)(converse_mask)
+
+
+def _check_fraction(name: str, value: float) -> None:
+    if not 0.0 <= value <= 1.0:  # also rejects NaN
+        msg = f"{name} must be in [0, 1], got {value}"
+        raise ValueError(msg)
+
+
+def symbolic_degrees(pair: PairModel, eps: float = DEFAULT_EPSILON) -> dict[Relation, float]:
+    """Return the relative frequency of each crisp Allen relation over observation pairs.
+
+    The pure-symbolic baseline (DESIGN.md, "Baseline"): row i of the aligned samples is
+    one observation pair; its relation is the one whose four point conditions hold for
+    (ss, se, es, ee) of the row with equality margin ``eps`` (as
+    :func:`~pipeline.model.allen.classify` decides). Rows that match no relation (an
+    interval no longer than ``2 * eps``) are left out of the count.
+
+    Args:
+        pair: APKM of (a1, a2) with ``samples``: keypoints -> (m,) seconds.
+        eps: Equality margin (s).
+
+    Returns:
+        Every relation -> its share of the classified rows (all 0 if none is).
+
+    Raises:
+        ValueError: ``eps`` is negative or NaN.
+    """
+    check_epsilon(eps)
+    codes = np.zeros(pair.n, dtype=np.int64)
+    for k in KEYPOINTS:
+        d = np.asarray(pair.samples[k], dtype=np.float64)
+        codes = 3 * codes + np.where(np.abs(d) <= eps, 1, np.where(d < 0.0, 0, 2))
+    found = _ROW_RELATION[codes]
+    counts = np.bincount(found[found >= 0], minlength=len(RELATIONS))
+    total = int(counts.sum())
+    return {r: (int(counts[i]) / total if total else 0.0) for i, r in enumerate(RELATIONS)}
+
+
+def pair_degrees(
+    apkm: APKM, epsilon: float = DEFAULT_EPSILON, method: Method = "apkm"
+) -> tuple[PairDegrees, ...]:
+    """Return the degrees of every co-occurring pair (a1 < a2), sorted by (a1, a2).
+
+    Raises:
+        ValueError: ``method`` is unknown or ``epsilon`` is negative.
+    """
+    check_epsilon(epsilon)
+    if method not in _DEGREES:
+        msg = f"unknown inference method {method!r}; expected 'apkm' or 'symbolic'"
+        raise ValueError(msg)
+    degrees = _DEGREES[method]
+    return tuple(
+        PairDegrees(a1, a2, degrees(apkm.pairs[a1, a2], epsilon)) for a1, a2 in sorted(apkm.pairs)
+    )
+
+
+_DEGREES: Final[dict[str, Callable[[PairModel, float], dict[Relation, float]]]] = {
+    "apkm": allen_degrees,
+    "symbolic": symbolic_degrees,
+}
+
+
+class _Network:
+    """Relation masks on ordered action pairs (absent = ALL), kept path-consistent.
+
+    Each narrowed edge also records its *support*: the tags of the constraints whose
+    propagation narrowed it. An edge that becomes empty is explained by its support and
+    that of the two edges it was composed from.
+    """
+
+    def __init__(self, nodes: Iterable[str]) -> None:
+        self.nodes = tuple(sorted(set(nodes)))
+        self.masks: dict[tuple[str, str], int] = {}
+        self.support: dict[tuple[str, str], frozenset[int]] = {}
+
+    def copy(self) -> _Network:
+        other = _Network(())
+        other.nodes, other.masks, other.support = self.nodes, dict(self.masks), dict(self.support)
+        return other
+
+    def mask(self, x: str, y: str) -> int:
+        return self.masks.get((x, y), ALL)
+
+    def _support(self, x: str, y: str) -> frozenset[int]:
+        return self.support.get((x, y), frozenset())
+
+    def _set(self, x: str, y: str, m: int, support: frozenset[int]) -> None:
+        self.masks[x, y], self.masks[y, x] = m, _converse(m)
+        self.support[x, y] = self.support[y, x] = support
+
+    def constrain(self, x: str, y: str, m: int, tag: int) -> frozenset[int] | None:
+        """Intersect (x, y) with mask ``m`` and propagate (PC-2 from that edge alone).
+
+        Incremental: the network is path-consistent before, so only triangles through a
+        narrowed edge can narrow further. Returns ``None`` if the network stays
+        path-consistent, else the tags that emptied an edge; the network is then left
+        half-propagated, so callers work on a :meth:`copy`.
+        """
+        old = self.mask(x, y)
+        new = old & m
+        support = self._support(x, y) | {tag}
+        if new == 0:
+            return support
+        if new == old:
+            return None
+        self._set(x, y, new, support)
+        queue, queued = deque([(x, y)]), {frozenset((x, y))}
+        while queue:
+            x, y = queue.popleft()
+            queued.discard(frozenset((x, y)))
+            for k in self.nodes:
+                if k in {x, y}:
+                    continue
+                # The two triangles through (x, y): (x, k) via y and (k, y) via x.
+                for p, mid, q in ((x, y, k), (k, x, y)):
+                    old = self.mask(p, q)
+                    new = old & _compose(self.mask(p, mid), self.mask(mid, q))
+                    if new == old:
+                        continue
+                    support = self._support(p, q) | self._support(p, mid) | self._support(mid, q)
+                    if new == 0:
+                        return support
+                    self._set(p, q, new, support)
+                    if frozenset((p, q)) not in queued:
+                        queue.append((p, q))
+                        queued.add(frozenset((p, q)))
+        return None
+
+
+def path_consistent(masks: Mapping[tuple[str, str], int]) -> bool:
+    """Return whether a network of relation masks has a non-empty path-consistent closure.
+
+    Args:
+        masks: (x, y) -> 13-bit mask of the relations allowed from x to y; pairs not
+            given are unconstrained; (x, y) and (y, x) may both be given.
+
+    For networks whose masks are single relations or ALL this decides consistency.
+
+    >>> before = mask(["before"])
+    >>> path_consistent({("a", "b"): before, ("b", "c"): before})
+    True
+    >>> path_consistent({("a", "b"): before, ("b", "c"): before, ("c", "a"): before})
+    False
+
+    Raises:
+        ValueError: a mask is outside ``0 .. ALL`` or a pair is (x, x).
+    """
+    network = _Network(a for edge in masks for a in edge)
+    for (x, y), m in masks.items():
+        if x == y or not 0 <= m <= ALL:
+            msg = f"need a pair of distinct actions and a mask in 0..{ALL}, got {(x, y)}: {m}"
+            raise ValueError(msg)
+        if network.constrain(x, y, m, 0) is not None:
+            return False
+    return True
+
+
+def _candidates(degrees: Sequence[PairDegrees], tau: float) -> list[STTC]:
+    seen: set[frozenset[str]] = set()
+    candidates = []
+    for pd in degrees:
+        key = frozenset((pd.a1, pd.a2))
+        if pd.a1 == pd.a2 or key in seen:
+            msg = f"degrees need distinct pairs of distinct actions, got {pd.a1!r}, {pd.a2!r}"
+            raise ValueError(msg)
+        seen.add(key)
+        for r, d in pd.degrees.items():
+            _check_fraction(f"degree of {pd.a1} {r} {pd.a2}", d)
+        # max keeps the first of equal degrees: ties go to the earlier of RELATIONS.
+        best = max(RELATIONS, key=lambda r: pd.degrees.get(r, 0.0))
+        degree = float(pd.degrees.get(best, 0.0))
+        if degree >= tau and degree > 0.0:  # a pair without evidence proposes nothing
+            candidates.append(STTC(pd.a1, best, pd.a2, degree))
+    candidates.sort(key=lambda c: (-c.degree, c.a1, c.a2, c.relation))
+    return candidates
+
+
+def assign_sttcs(
+    degrees: Sequence[PairDegrees], tau: float = DEFAULT_TAU
+) -> tuple[tuple[STTC, ...], tuple[Dropped, ...]]:
+    """Choose a contradiction-free set of STTCs greedily by degree (DESIGN.md, step 3).
+
+    Each pair's best relation (the first in ``RELATIONS`` order among equal degrees) is a
+    candidate when its degree is positive and at least ``tau``. Candidates are taken by
+    falling degree, ties by (a1, a2, relation); one is kept if the chosen ones plus it
+    stay path-consistent, all other pairs unconstrained, and dropped otherwise, with
+    the chosen STTCs whose propagation emptied a relation set.
+
+    Args:
+        degrees: One entry per unordered action pair, degrees in [0, 1].
+        tau: Threshold in [0, 1].
+
+    Returns:
+        The chosen STTCs in the order chosen, and the dropped candidates.
+
+    >>> pd = [
+    ...     PairDegrees("a", "b", {"before": 0.9}),
+    ...     PairDegrees("b", "c", {"before": 0.8}),
+    ...     PairDegrees("a", "c", {"after": 0.7}),
+    ... ]
+    >>> chosen, dropped = assign_sttcs(pd, tau=0.5)
+    >>> [(c.a1, c.relation, c.a2) for c in chosen]
+    [('a', 'before', 'b'), ('b', 'before', 'c')]
+    >>> [(c.a1, c.relation, c.a2) for c in dropped[0].conflicts_with]
+    [('a', 'before', 'b'), ('b', 'before', 'c')]
+
+    Raises:
+        ValueError: ``tau`` or a degree is outside [0, 1], or a pair is repeated.
+    """
+    _check_fraction("tau", tau)
+    network = _Network(a for pd in degrees for a in (pd.a1, pd.a2))
+    chosen: list[STTC] = []
+    dropped: list[Dropped] = []
+    for candidate in _candidates(degrees, tau):
+        trial = network.copy()
+        tag = len(chosen)  # the tag it gets if kept; the chosen ones have 0 .. tag - 1
+        conflict = trial.constrain(candidate.a1, candidate.a2, mask([candidate.relation]), tag)
+        if conflict is None:
+            network = trial
+            chosen.append(candidate)
+            continue
+        culprits = tuple(chosen[i] for i in sorted(conflict - {tag}))
+        if not culprits:
+            # Not reached: one atomic edge cannot empty an otherwise universal network.
+            # Kept so that a Dropped always names what it conflicts with.
+            actions = {candidate.a1, candidate.a2}
+            culprits = tuple(c for c in chosen if actions & {c.a1, c.a2}) or tuple(chosen)
+        dropped.append(Dropped(candidate, culprits))
+    return tuple(chosen), tuple(dropped)
+
+
+def find_subtasks(
+    actions: Iterable[str], sttcs: Iterable[STTC]
+) -> tuple[tuple[tuple[str, ...], ...], tuple[tuple[int, int], ...]]:
+    """Return the subtasks and their precedences (DESIGN.md, "Infer", step 4).
+
+    Subtasks are the connected components of the actions under the STTCs whose
+    relation is neither before nor after, each sorted, sorted by first action; (i, j)
+    is a precedence when a before-STTC (or an after-STTC, read the other way) leads from
+    an action of subtask i to one of subtask j != i.
+
+    >>> sttcs = [STTC("a", "during", "b", 1.0), STTC("b", "before", "c", 1.0)]
+    >>> find_subtasks(["a", "b", "c", "d"], sttcs)
+    ((('a', 'b'), ('c',), ('d',)), ((0, 1),))
+    """
+    sttcs = tuple(sttcs)
+    graph: nx.Graph[str] = nx.Graph()
+    graph.add_nodes_from(actions)
+    graph.add_nodes_from(a for c in sttcs for a in (c.a1, c.a2))
+    graph.add_edges_from((c.a1, c.a2) for c in sttcs if c.relation not in _SEPARATING)
+    subtasks = sorted(tuple(sorted(component)) for component in nx.connected_components(graph))
+    index = {a: i for i, subtask in enumerate(subtasks) for a in subtask}
+    precedences = set()
+    for c in sttcs:
+        if c.relation in _SEPARATING:
+            first, then = (c.a1, c.a2) if c.relation == "before" else (c.a2, c.a1)
+            if index[first] != index[then]:
+                precedences.add((index[first], index[then]))
+    return tuple(subtasks), tuple(sorted(precedences))
+
+
+def select_component(m: Mixture, condition: PointRelation, eps: float) -> int | None:
+    """Return the index of the heaviest component whose mean fits ``condition``.
+
+    ``before``: mean < -eps; ``after``: mean > eps; ``equals``: |mean| <= eps (seconds).
+    Among equal weights the first (smallest mean) wins; ``None`` if none fits.
+
+    >>> m = Mixture(np.array([0.3, 0.2, 0.5]), np.array([-0.5, 0.0, 0.7]), np.ones(3), 9)
+    >>> select_component(m, "before", 0.1), select_component(m, "after", 0.1)
+    (0, 2)
+    >>> select_component(m, "after", 1.0) is None
+    True
+    """
+    if condition == "before":
+        fits = m.means < -eps
+    elif condition == "after":
+        fits = m.means > eps
+    else:
+        fits = np.abs(m.means) <= eps
+    if not np.any(fits):
+        return None
+    return int(np.argmax(np.where(fits, m.weights, -np.inf)))
+
+
+def find_ssttcs(
+    apkm: APKM, sttcs: Iterable[STTC], epsilon: float = DEFAULT_EPSILON
+) -> tuple[SSTTC, ...]:
+    """Return the SSTTCs of the STTCs (paper, "Inferring Subsymbolic Temporal Task ...").
+
+    For ``a1 R a2`` and each keypoints k in ``necessary_conditions(R)``: the component
+    :func:`select_component` picks for ``point_conditions(R)[k]`` from the GMM of k of
+    (a1, a2), mirrored if needed. Signs follow the keypoint definitions: for "hold cup
+    contains pour milk", start-start is s_hold - s_pour < 0 (the paper's showcase words
+    its during example the other way round; its definitions stand here).
+    """
+    found = []
+    for c in sttcs:
+        pair = apkm.pair(c.a1, c.a2)
+        if pair is None:
+            continue
+        conditions = point_conditions(c.relation)
+        for k in necessary_conditions(c.relation):
+            m = pair.mixtures[k]
+            i = select_component(m, conditions[k], epsilon)
+            if i is not None:
+                mean, std, weight = (float(a[i]) for a in (m.means, m.stds, m.weights))
+                n = len(pair.samples[k])
+                name = KEYPOINT_NAMES[k]
+                found.append(SSTTC(c.a1, c.a2, c.relation, name, mean, std, weight, n))
+    return tuple(found)
+
+
+def _plain(value: Any) -> Any:  # noqa: ANN401 - parameters are whatever fit recorded
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.asdict(value)
+    return value
+
+
+def infer_constraints(
+    apkm: APKM,
+    *,
+    epsilon: float = DEFAULT_EPSILON,
+    tau: float = DEFAULT_TAU,
+    method: Method = "apkm",
+) -> TaskConstraints:
+    """Infer the temporal task model of an APKM (steps 1-5 of DESIGN.md, "Infer").
+
+    Args:
+        apkm: The fitted APKM.
+        epsilon: Equality margin (s).
+        tau: Candidate threshold on degrees, in [0, 1].
+        method: ``"apkm"`` (fuzzy degrees from the GMMs) or ``"symbolic"`` (relative
+            frequencies of crisp relations, the baseline). SSTTCs come from the GMMs
+            either way.
+
+    Raises:
+        ValueError: ``epsilon`` < 0, ``tau`` outside [0, 1], or an unknown method.
+    """
+    _check_fraction("tau", tau)
+    relations = pair_degrees(apkm, epsilon, method)
+    sttcs, dropped = assign_sttcs(relations, tau)
+    subtasks, precedences = find_subtasks(apkm.actions, sttcs)
+    parameters: dict[str, Any] = {"epsilon": epsilon, "tau": tau, "method": method}
+    for key, value in apkm.parameters.items():
+        parameters.setdefault(key, _plain(value))
+    return TaskConstraints(
+        actions=tuple(sorted(apkm.actions)),
+        relations=relations,
+        sttcs=sttcs,
+        dropped=dropped,
+        subtasks=subtasks,
+        subtask_precedences=precedences,
+        ssttcs=find_ssttcs(apkm, sttcs, epsilon),
+        durations={a: dataclasses.asdict(s) for a, s in sorted(apkm.durations.items())},
+        parameters=parameters,
+    )

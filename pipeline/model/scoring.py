@@ -1,0 +1,254 @@
+"""Scoring learned constraints against a ground truth (DESIGN.md, "Report and evaluation").
+
+STTCs are compared as normalised triples ``(a1, relation, a2)`` with ``a1 < a2``
+(:func:`pipeline.model.truth.normalise`):
+
+* a **true positive** is a truth STTC inferred with the same relation;
+* a **false positive** is an inferred STTC that is not a truth STTC: a wrong relation on
+  a truth pair is a false positive *and* a false negative;
+* a **false negative** is a truth STTC not inferred (with its relation);
+* an inferred STTC on one of the truth's **ambiguous** pairs is neither: it is listed
+  apart (``ambiguous_hits``) and left out of precision;
+* an **entailed** false positive is one the truth implies by composition: path
+  consistency over the truth's STTC network (13-bit relation masks, every other pair
+  unconstrained) restricts its pair to exactly its relation. It still counts as a false
+  positive in precision; it is listed apart because it is right, only not listed.
+
+A **correct learning scenario** has the truth's subtask partition and subtask
+precedences. Both are compared over the actions the truth knows, as sets of frozensets
+of actions, so that subtask numbering does not matter.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any, Final, Literal
+
+from pipeline.errors import InfeasibleError
+from pipeline.model.allen import ALL, Relation, compose_masks, converse_mask, mask
+from pipeline.model.constraints import TaskConstraints
+from pipeline.model.truth import Truth, normalise
+
+__all__ = ["Score", "Triple", "Verdict", "score", "score_dict", "truth_closure"]
+
+Triple = tuple[str, Relation, str]
+"""An STTC as ``(a1, relation, a2)`` with ``a1 < a2``."""
+
+Verdict = Literal["TP", "FP", "entailed FP", "ambiguous"]
+
+_EQUALS: Final = mask(["equals"])
+
+
+@dataclass(frozen=True, slots=True)
+class Score:
+    """How a learned model compares with a truth; every list sorted by (a1, a2, relation).
+
+    Attributes:
+        true_positives: Truth STTCs inferred with their relation.
+        false_positives: Inferred STTCs not in the truth (entailed ones included).
+        false_negatives: Truth STTCs not inferred with their relation.
+        ambiguous_hits: Inferred STTCs on the truth's ambiguous pairs (not scored).
+        entailed_fps: The false positives the truth entails by composition.
+        subtasks_correct: The inferred partition into subtasks is the truth's.
+        precedences_correct: The inferred subtask precedences are the truth's.
+    """
+
+    true_positives: tuple[Triple, ...]
+    false_positives: tuple[Triple, ...]
+    false_negatives: tuple[Triple, ...]
+    ambiguous_hits: tuple[Triple, ...]
+    entailed_fps: tuple[Triple, ...]
+    subtasks_correct: bool
+    precedences_correct: bool
+
+    @property
+    def tp(self) -> int:
+        """Number of true positives."""
+        return len(self.true_positives)
+
+    @property
+    def fp(self) -> int:
+        """Number of false positives."""
+        return len(self.false_positives)
+
+    @property
+    def fn(self) -> int:
+        """Number of false negatives."""
+        return len(self.false_negatives)
+
+    @property
+    def precision(self) -> float:
+        """TP / (TP + FP); 1.0 when nothing scored was inferred."""
+        return self.tp / (self.tp + self.fp) if self.tp + self.fp else 1.0
+
+    @property
+    def recall(self) -> float:
+        """TP / (TP + FN); 1.0 when the truth has no STTC."""
+        return self.tp / (self.tp + self.fn) if self.tp + self.fn else 1.0
+
+    @property
+    def correct_scenario(self) -> bool:
+        """DESIGN.md's "correct learning scenario": subtasks and precedences right."""
+        return self.subtasks_correct and self.precedences_correct
+
+    def verdict(self, a1: str, relation: Relation, a2: str) -> Verdict | None:
+        """Return how an inferred STTC was scored (either order), ``None`` if not inferred.
+
+        >>> s = Score((("a", "before", "b"),), (), (), (), (), True, True)
+        >>> s.verdict("b", "after", "a"), s.verdict("a", "meets", "b")
+        ('TP', None)
+        """
+        triple = normalise(a1, relation, a2)
+        if triple in self.true_positives:
+            return "TP"
+        if triple in self.entailed_fps:
+            return "entailed FP"
+        if triple in self.false_positives:
+            return "FP"
+        if triple in self.ambiguous_hits:
+            return "ambiguous"
+        return None
+
+
+def _sorted(triples: Iterable[Triple]) -> tuple[Triple, ...]:
+    return tuple(sorted(set(triples), key=lambda t: (t[0], t[2], t[1])))
+
+
+def truth_closure(
+    actions: Sequence[str], constraints: Iterable[Triple]
+) -> dict[tuple[str, str], int]:
+    """Return the path-consistent relation masks of a network of Allen constraints.
+
+    The network has a node per action; ``constraints`` fix single relations, every other
+    pair starts unconstrained (:data:`~pipeline.model.allen.ALL`). Path consistency
+    (Mackworth's PC-2) then tightens each pair (i, k) to ``M[i][k] & M[i][j] o M[j][k]``
+    for every third action j until nothing changes. PC is not complete for the full
+    interval algebra, so a mask may still hold relations no solution has; a single
+    relation left is always entailed, which is what scoring needs.
+
+    Returns:
+        (a1, a2) with a1 < a2 -> mask of the relations a1 can have to a2.
+
+    >>> from pipeline.model.allen import relations_of
+    >>> c = truth_closure(["a", "b", "c"], [("a", "before", "b"), ("b", "before", "c")])
+    >>> relations_of(c["a", "c"])
+    ('before',)
+
+    Raises:
+        InfeasibleError: The constraints contradict each other (a pair's mask empties).
+    """
+    names = sorted(set(actions) | {a for c in constraints for a in (c[0], c[2])})
+    index = {a: i for i, a in enumerate(names)}
+    n = len(names)
+    m = [[_EQUALS if i == j else ALL for j in range(n)] for i in range(n)]
+    queue: deque[tuple[int, int]] = deque()
+
+    def tighten(i: int, j: int, allowed: int, why: str) -> None:
+        new = m[i][j] & allowed
+        if new == m[i][j]:
+            return
+        if new == 0:
+            msg = (
+                f"the truth's STTCs contradict each other: {names[i]!r} and {names[j]!r} "
+                f"can have no relation ({why})"
+            )
+            raise InfeasibleError(msg, (names[i], names[j]))
+        m[i][j], m[j][i] = new, converse_mask(new)
+        queue.append((i, j))
+
+    for a1, relation, a2 in constraints:
+        tighten(index[a1], index[a2], mask([relation]), f"stated {relation}")
+    while queue:
+        i, j = queue.popleft()
+        for k in range(n):
+            if k in {i, j}:
+                continue
+            # Every triangle through (i, j): (i, k) via j and (k, j) via i. A composition
+            # with an unconstrained pair is unconstrained (the algebra is integral).
+            if m[j][k] != ALL:
+                tighten(i, k, compose_masks(m[i][j], m[j][k]), f"via {names[j]!r}")
+            if m[k][i] != ALL:
+                tighten(k, j, compose_masks(m[k][i], m[i][j]), f"via {names[i]!r}")
+    return {(names[i], names[j]): m[i][j] for i in range(n) for j in range(i + 1, n)}
+
+
+_Order = set[tuple[frozenset[str], frozenset[str]]]
+
+
+def _transitive(pairs: _Order) -> _Order:
+    closed = set(pairs)
+    while True:
+        more = {(a, d) for a, b in closed for c, d in closed if b == c} - closed
+        if not more:
+            return closed
+        closed |= more
+
+
+def score(model: TaskConstraints, truth: Truth) -> Score:
+    """Score the STTCs, subtasks and subtask precedences of ``model`` against ``truth``.
+
+    Subtasks are compared over the actions the truth knows (``truth.actions``): each
+    inferred subtask is cut down to them and empty ones are left out. Precedences are
+    compared as relations between those action sets, after transitive closure on both
+    sides: "S1 before S2 before S3" is the same order whether or not "S1 before S3" is
+    stated too (the truth of a synthetic task lists it, a hand-written truth may not).
+
+    Raises:
+        InfeasibleError: The truth's STTCs contradict each other.
+    """
+    wanted = {(t[0], t[2]): t[1] for t in (normalise(c.a1, c.relation, c.a2) for c in truth.sttcs)}
+    ambiguous = {
+        (t[0], t[2]) for t in (normalise(a.a1, a.relation, a.a2) for a in truth.ambiguous)
+    }
+    inferred = {normalise(c.a1, c.relation, c.a2) for c in model.sttcs}
+    tp = [t for t in inferred if wanted.get((t[0], t[2])) == t[1]]
+    hits = [t for t in inferred if (t[0], t[2]) in ambiguous and (t[0], t[2]) not in wanted]
+    fp = set(inferred) - set(tp) - set(hits)
+    fn = [(a1, r, a2) for (a1, a2), r in wanted.items() if (a1, r, a2) not in inferred]
+    closure = truth_closure(truth.actions, [(a1, r, a2) for (a1, a2), r in wanted.items()])
+    entailed = [t for t in fp if closure.get((t[0], t[2])) == mask([t[1]])]
+
+    known = set(truth.actions)
+    learned = [frozenset(known.intersection(s)) for s in model.subtasks]
+    true_sets = [frozenset(s) for s in truth.subtasks]
+    subtasks_correct = {s for s in learned if s} == set(true_sets)
+    learned_order = {
+        (learned[i], learned[j]) for i, j in model.subtask_precedences if learned[i] and learned[j]
+    }
+    true_order = {(true_sets[i], true_sets[j]) for i, j in truth.subtask_precedences}
+    return Score(
+        true_positives=_sorted(tp),
+        false_positives=_sorted(fp),
+        false_negatives=_sorted(fn),
+        ambiguous_hits=_sorted(hits),
+        entailed_fps=_sorted(entailed),
+        subtasks_correct=subtasks_correct,
+        precedences_correct=_transitive(learned_order) == _transitive(true_order),
+    )
+
+
+def _listed(triples: Iterable[Triple]) -> list[dict[str, str]]:
+    return [{"a1": a1, "relation": r, "a2": a2} for a1, r, a2 in triples]
+
+
+def score_dict(result: Score) -> dict[str, Any]:
+    """Return ``result`` as plain JSON values (for ``metrics.json``), in a fixed key order."""
+    return {
+        "precision": result.precision,
+        "recall": result.recall,
+        "tp": result.tp,
+        "fp": result.fp,
+        "fn": result.fn,
+        "entailed_fp": len(result.entailed_fps),
+        "ambiguous_hits": len(result.ambiguous_hits),
+        "subtasks_correct": result.subtasks_correct,
+        "precedences_correct": result.precedences_correct,
+        "correct_scenario": result.correct_scenario,
+        "true_positives": _listed(result.true_positives),
+        "false_positives": _listed(result.false_positives),
+        "false_negatives": _listed(result.false_negatives),
+        "entailed_false_positives": _listed(result.entailed_fps),
+        "ambiguous": _listed(result.ambiguous_hits),
+    }

@@ -1,0 +1,1 @@
+"""Figures (matplotlib): plain data in, a Figure out; stages save them."""

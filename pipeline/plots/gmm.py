@@ -1,0 +1,169 @@
+"""The GMMs of an action pair's APKM, shaded by fuzzy time point relation.
+
+As in the paper's figure ``fig:gmm-example`` (section "Estimating Degrees of
+Memberships to Temporal Relations"): the samples of one keypoint difference
+``d = t1 - t2`` as a density histogram, the mixture density ``f`` in black, and its
+area split by the point relation it counts for, with the equality margin
+``[-eps, eps]`` between dashed lines.
+
+**What is shaded.** Let ``f_ne`` be the density of the components whose mean lies
+outside the margin (weights as fitted, not renormalised) and ``f_eq = f - f_ne`` that of
+the components inside it (:mod:`pipeline.model.fuzzy`). Then the area under ``f``
+(which is 1) is cut into three:
+
+* red, ``before``: under ``f_ne`` left of ``-eps``;
+* green, ``after``: under ``f_ne`` right of ``eps``;
+* blue, ``equals``: under ``f_ne`` within ``[-eps, eps]``, plus everything between
+  ``f_ne`` and ``f``, i.e. the margin components ``f_eq`` stacked on ``f_ne``, over the
+  whole axis.
+
+So each coloured area is exactly the degree of its relation (``equals = 1 - before -
+after``) and the three together fill the area under the black curve; the legend quotes
+the degrees of :func:`pipeline.model.fuzzy.point_degrees`. The density is drawn on a
+grid that reaches 8 standard deviations past every component and is dense around each
+one, so the shaded polygons hold their degrees to well within 1e-3.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+import matplotlib as mpl
+
+mpl.use("Agg")  # files only: no display is needed or wanted
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+from numpy.typing import NDArray
+from scipy.stats import norm
+
+from pipeline.model.allen import KEYPOINTS, Keypoints, PointRelation
+from pipeline.model.apkm import PairModel
+from pipeline.model.fuzzy import point_degrees
+from pipeline.model.mixture import Mixture
+
+__all__ = ["COLOURS", "KEYPOINT_LABELS", "gmm_figure", "gmm_panel", "mixture_densities"]
+
+COLOURS: Final[dict[PointRelation, str]] = {
+    "before": "#d62728",
+    "equals": "#1f77b4",
+    "after": "#2ca02c",
+}
+"""Fill colour of each point relation, as in the paper's figure."""
+
+KEYPOINT_LABELS: Final[dict[Keypoints, str]] = {
+    "ss": "start(a1) - start(a2)",
+    "se": "start(a1) - end(a2)",
+    "es": "end(a1) - start(a2)",
+    "ee": "end(a1) - end(a2)",
+}
+
+_TAIL: Final = 8.0  # stds past each component: the mass beyond is below 1e-15
+_GRID: Final = 1500  # points over the whole axis
+_LOCAL: Final = 400  # more points within each component's +-_TAIL stds
+_ALPHA: Final = 0.45
+
+
+def mixture_densities(
+    m: Mixture, eps: float, x: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Return ``f`` and ``f_ne`` of ``m`` at ``x`` (shape (n,), seconds), each (n,), 1/s.
+
+    ``f_ne`` sums the weighted components whose mean lies outside ``[-eps, eps]``.
+    """
+    parts = m.weights[:, None] * norm.pdf(x[None, :], m.means[:, None], m.stds[:, None])
+    outside = np.abs(m.means) > eps
+    return parts.sum(axis=0), parts[outside].sum(axis=0)
+
+
+def _grid(m: Mixture, samples: NDArray[np.float64], eps: float) -> NDArray[np.float64]:
+    lo = min(float(samples.min()), float(np.min(m.means - _TAIL * m.stds)), -eps)
+    hi = max(float(samples.max()), float(np.max(m.means + _TAIL * m.stds)), eps)
+    pieces = [np.linspace(lo, hi, _GRID), np.array([-eps, eps])]
+    pieces += [
+        np.linspace(mu - _TAIL * sd, mu + _TAIL * sd, _LOCAL)
+        for mu, sd in zip(m.means, m.stds, strict=True)
+    ]
+    return np.unique(np.concatenate(pieces))
+
+
+def _fill(
+    ax: Axes,
+    x: NDArray[np.float64],
+    band: tuple[NDArray[np.float64], NDArray[np.float64]],
+    relation: PointRelation,
+) -> None:
+    """Fill between the lower and upper curve of ``band`` over ``x``."""
+    lower, upper = band
+    if len(x) < 2:  # noqa: PLR2004 - a polygon needs two points on the axis
+        return
+    area = ax.fill_between(
+        x, lower, upper, color=COLOURS[relation], alpha=_ALPHA, linewidth=0, label=f"_{relation}"
+    )
+    area.set_gid(relation)
+
+
+def _draw(ax: Axes, pair: PairModel, keypoints: Keypoints, eps: float, title: str) -> None:
+    """Draw one GMM of ``pair`` into ``ax`` (see the module docstring)."""
+    samples = np.asarray(pair.samples[keypoints], dtype=np.float64)
+    m = pair.mixtures[keypoints]
+    degrees = point_degrees(m, eps)
+    x = _grid(m, samples, eps)
+    f, f_ne = mixture_densities(m, eps, x)
+    bins = int(np.clip(np.ceil(2 * np.sqrt(samples.size)), 5, 60))
+    ax.hist(
+        samples,
+        bins=bins,
+        density=True,
+        color="0.8",
+        edgecolor="0.6",
+        linewidth=0.5,
+        label="samples",
+    )
+    zero = np.zeros_like(x)
+    left, right = x <= -eps, x >= eps
+    middle = ~(x < -eps) & ~(x > eps)
+    _fill(ax, x[left], (zero[left], f_ne[left]), "before")
+    _fill(ax, x[middle], (zero[middle], f_ne[middle]), "equals")
+    _fill(ax, x, (f_ne, f), "equals")
+    _fill(ax, x[right], (zero[right], f_ne[right]), "after")
+    (curve,) = ax.plot(x, f, color="black", linewidth=1.2, label="mixture density f")
+    margin, _ = (ax.axvline(e, color="0.3", linestyle="--", linewidth=0.9) for e in (-eps, eps))
+    margin.set_label(f"±eps = {eps:g} s")
+    # Proxies: a relation whose area is too small to draw still shows its degree.
+    shades = [
+        Patch(color=COLOURS[r], alpha=_ALPHA, label=f"{r} {degrees[r]:.3f}") for r in COLOURS
+    ]
+    bars = Patch(facecolor="0.8", edgecolor="0.6", label=f"samples (n={samples.size})")
+    handles = [bars, *shades, curve, margin]
+    ax.set_xlabel(f"{KEYPOINT_LABELS[keypoints]} [s]")
+    ax.set_ylabel("density [1/s]")
+    ax.set_ylim(bottom=0)
+    ax.set_title(title or f"{pair.a1} | {pair.a2}: {keypoints}", fontsize=9)
+    ax.legend(handles=handles, fontsize=7, frameon=False, loc="upper right")
+
+
+def gmm_figure(pair: PairModel, keypoints: Keypoints, eps: float, ax_title: str = "") -> Figure:
+    """Draw the GMM of one keypoint difference of ``pair``, shaded by point relation.
+
+    Args:
+        pair: The APKM of (a1, a2): samples and GMMs of ss, se, es, ee (seconds).
+        keypoints: Which of the four differences.
+        eps: Equality margin (s).
+        ax_title: Title of the plot (default: the pair and the keypoints).
+    """
+    figure = Figure(figsize=(7, 4), layout="constrained")
+    _draw(figure.add_subplot(), pair, keypoints, eps, ax_title)
+    return figure
+
+
+def gmm_panel(pair: PairModel, eps: float) -> Figure:
+    """Draw all four GMMs of ``pair`` (ss, se / es, ee) in a 2 x 2 panel."""
+    figure = Figure(figsize=(11, 7.5), layout="constrained")
+    axes = figure.subplots(2, 2, squeeze=False)
+    for ax, keypoints in zip(axes.ravel(), KEYPOINTS, strict=True):
+        _draw(ax, pair, keypoints, eps, f"{keypoints}: {KEYPOINT_LABELS[keypoints]}")
+    figure.suptitle(f"APKM of a1 = {pair.a1!r}, a2 = {pair.a2!r} (n = {pair.n} pairs)")
+    return figure

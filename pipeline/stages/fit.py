@@ -1,0 +1,139 @@
+"""The fit stage: ``keypoints.parquet`` in, ``apkm.json`` out.
+
+:func:`fit_table` is the in-memory step (a keypoint DataFrame in, an APKM out) that
+both the stage and the Python API (:func:`pipeline.learn`) use.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+import pandas as pd
+
+from pipeline.errors import InputError, UsageError
+from pipeline.io.apkm import write_apkm
+from pipeline.io.digest import sha256_of
+from pipeline.io.keypoints import read_keypoints
+from pipeline.model.apkm import APKM, fit_apkm, pair_count
+from pipeline.model.mixture import DEFAULT_MIN_STD, MixtureConfig
+from pipeline.model.timebase import NS_PER_S
+from pipeline.stages.progress import progress_bar
+
+__all__ = ["DEFAULT_IGNORE", "FitOptions", "FitResult", "fit", "fit_table"]
+
+DEFAULT_IGNORE: Final = ("idle", "unknown")
+
+
+@dataclass(frozen=True, slots=True)
+class FitOptions:
+    """Parameters of the fit stage.
+
+    Attributes:
+        ignore: Labels left out: an observation is dropped when its verb or its action
+            id is listed.
+        min_std: Variance floor of the GMMs as a standard deviation, seconds.
+        max_components: Largest number of GMM components tried.
+        seed: Seed of the GMM initialisation.
+    """
+
+    ignore: tuple[str, ...] = DEFAULT_IGNORE
+    min_std: float = DEFAULT_MIN_STD
+    max_components: int = 10
+    seed: int = 0
+
+    def mixture_config(self) -> MixtureConfig:
+        """The GMM parameters these options give."""
+        return MixtureConfig(
+            max_components=self.max_components, min_std=self.min_std, seed=self.seed
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class FitResult:
+    """What a fit run wrote."""
+
+    output: Path
+    actions: int
+    pairs: int
+    demos: int
+
+
+def _check(options: FitOptions) -> None:
+    if not options.min_std > 0:
+        msg = f"--min-std must be positive, got {options.min_std}"
+        raise UsageError(msg)
+    if options.max_components < 1:
+        msg = f"the number of GMM components must be at least 1, got {options.max_components}"
+        raise UsageError(msg)
+
+
+def fit_table(
+    table: pd.DataFrame,
+    options: FitOptions | None = None,
+    on_pair: Callable[[], None] | None = None,
+) -> APKM:
+    """Fit the APKM of a keypoint table (columns of ``schemas/keypoints.schema.json``).
+
+    Times are taken from each demonstration's first start, in integer nanoseconds,
+    before they become float seconds: epoch nanoseconds do not fit a float exactly.
+    """
+    options = options or FitOptions()
+    _check(options)
+    ignored = set(options.ignore)
+    kept = table[~(table["verb"].isin(ignored) | table["action"].isin(ignored))]
+    origin = kept.groupby("demo_id")["start_ns"].transform("min")
+    start = ((kept["start_ns"] - origin).to_numpy(np.int64) / NS_PER_S).astype(np.float64)
+    end = ((kept["end_ns"] - origin).to_numpy(np.int64) / NS_PER_S).astype(np.float64)
+    apkm = fit_apkm(
+        kept["demo_id"].astype(str).tolist(),
+        kept["action"].astype(str).tolist(),
+        start,
+        end,
+        config=options.mixture_config(),
+        on_pair=on_pair,
+    )
+    parameters = {
+        "mixture": options.mixture_config(),
+        "ignore": list(options.ignore),
+        "fitter": "sklearn",
+    }
+    return APKM(apkm.actions, apkm.pairs, apkm.durations, parameters)
+
+
+def fit(
+    keypoints: Path | str,
+    output: Path | str,
+    options: FitOptions | None = None,
+    *,
+    show_progress: bool = True,
+) -> FitResult:
+    """Fit the APKM of the keypoint table in ``keypoints`` and write it to ``output``.
+
+    Raises:
+        InputError: The table cannot be read, or has no two actions left to pair.
+        UsageError: An option is out of range.
+        OutputError: The output cannot be written.
+    """
+    options = options or FitOptions()
+    _check(options)
+    keypoints, output = Path(keypoints), Path(output)
+    table = read_keypoints(keypoints)
+    ignored = set(options.ignore)
+    actions: Sequence[str] = sorted(
+        set(table.loc[~(table["verb"].isin(ignored) | table["action"].isin(ignored)), "action"])
+    )
+    if len(actions) < 2:  # noqa: PLR2004 - a pair needs two actions
+        msg = (
+            f"{len(actions)} action(s) left after ignoring {', '.join(options.ignore) or 'none'}; "
+            "the APKM needs at least two"
+        )
+        raise InputError(keypoints, msg)
+    with progress_bar() as progress:
+        task = progress.add_task("fit", total=pair_count(actions), visible=show_progress)
+        apkm = fit_table(table, options, on_pair=lambda: progress.advance(task))
+    write_apkm(apkm, output, {"path": str(keypoints), "sha256": sha256_of(keypoints)})
+    return FitResult(output, len(apkm.actions), len(apkm.pairs), int(table["demo_id"].nunique()))

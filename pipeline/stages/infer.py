@@ -1,0 +1,75 @@
+"""The infer stage: ``apkm.json`` in, ``constraints.json`` out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+from pipeline.errors import UsageError
+from pipeline.io.apkm import read_apkm
+from pipeline.io.constraints import write_constraints
+from pipeline.io.digest import sha256_of
+from pipeline.model.constraints import Method, TaskConstraints
+from pipeline.model.fuzzy import DEFAULT_EPSILON as FUZZY_DEFAULT_EPSILON
+from pipeline.model.inference import DEFAULT_TAU, infer_constraints
+
+__all__ = ["InferOptions", "InferResult", "infer"]
+
+DEFAULT_EPSILON: Final = FUZZY_DEFAULT_EPSILON
+
+
+@dataclass(frozen=True, slots=True)
+class InferOptions:
+    """Parameters of the infer stage.
+
+    Attributes:
+        epsilon: Equality margin (s): keypoints closer than this count as simultaneous.
+        tau: Least degree for a relation to become a candidate STTC.
+        method: ``apkm`` (fuzzy relations of the GMMs) or ``symbolic`` (the baseline).
+    """
+
+    epsilon: float = DEFAULT_EPSILON
+    tau: float = DEFAULT_TAU
+    method: Method = "apkm"
+
+    def check(self) -> None:
+        """Raise :class:`UsageError` for an option out of range."""
+        if not self.epsilon >= 0:
+            msg = f"--epsilon must be >= 0, got {self.epsilon}"
+            raise UsageError(msg)
+        if not 0 <= self.tau <= 1:
+            msg = f"--tau must lie in [0, 1], got {self.tau}"
+            raise UsageError(msg)
+        if self.method not in ("apkm", "symbolic"):
+            msg = f"--method must be apkm or symbolic, got {self.method!r}"
+            raise UsageError(msg)
+
+
+@dataclass(frozen=True, slots=True)
+class InferResult:
+    """What an infer run wrote."""
+
+    output: Path
+    model: TaskConstraints
+
+
+def infer(
+    apkm_path: Path | str, output: Path | str, options: InferOptions | None = None
+) -> InferResult:
+    """Infer the task constraints of the APKM in ``apkm_path`` and write them to ``output``.
+
+    Raises:
+        InputError: The APKM file is missing, corrupted or of another version.
+        UsageError: An option is out of range.
+        OutputError: The output cannot be written.
+    """
+    options = options or InferOptions()
+    options.check()
+    apkm_path, output = Path(apkm_path), Path(output)
+    apkm, _ = read_apkm(apkm_path)
+    model = infer_constraints(
+        apkm, epsilon=options.epsilon, tau=options.tau, method=options.method
+    )
+    write_constraints(model, output, {"path": str(apkm_path), "sha256": sha256_of(apkm_path)})
+    return InferResult(output, model)

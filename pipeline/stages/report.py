@@ -1,0 +1,441 @@
+"""The report stage: ``constraints.json`` (and a truth) in, one self-contained HTML out.
+
+``report.html`` holds everything learned (parameters, STTCs, dropped candidates,
+subtasks, SSTTCs, durations), the metrics against a truth, and pictures embedded as
+PNG data URIs: the constraint graph, the GMMs of a few action pairs and timelines of
+the first demonstrations. The pictures are also written next to it as PNG files (for a
+README) and the metrics as ``metrics.json``.
+
+The GMMs and timelines need the APKM and the keypoint table: the stage follows the
+``input`` path recorded in ``constraints.json`` to ``apkm.json`` and that one's to
+``keypoints.parquet``. A relative path is tried from the working folder, then from the
+folder of the file that records it; a file that is missing or unreadable leaves its
+pictures out, and the report says so (:attr:`ReportResult.notes`).
+
+The same inputs give the same bytes: no timestamps, PNGs without dates at a fixed dpi.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Final
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+from pipeline.errors import InfeasibleError, InputError, UsageError
+from pipeline.io.apkm import read_apkm
+from pipeline.io.atomic import atomic_output
+from pipeline.io.constraints import read_constraints
+from pipeline.io.digest import sha256_of
+from pipeline.io.keypoints import read_keypoints
+from pipeline.io.truth import read_truth
+from pipeline.model.apkm import APKM
+from pipeline.model.constraints import STTC, TaskConstraints
+from pipeline.model.scoring import Score, Triple, score, score_dict
+from pipeline.model.truth import Truth
+from pipeline.plots.gmm import gmm_panel
+from pipeline.plots.graph import constraint_graph_figure
+from pipeline.plots.timeline import timeline_figure
+
+__all__ = ["ReportResult", "report"]
+
+_DPI: Final = 100
+_GMM_PAIRS: Final = 4
+_SEPARATING: Final = frozenset({"before", "after"})
+_CSS: Final = """
+body { font-family: sans-serif; margin: 2em auto; max-width: 72em; color: #222; }
+table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
+th, td { border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: left; }
+th { background: #f0f0f0; } td.num { text-align: right; font-variant-numeric: tabular-nums; }
+tr.TP td { background: #e6f4e6; } tr.FP td { background: #fbe3e3; }
+tr.entailed-FP td { background: #fff2d6; } tr.ambiguous td { background: #eeeeee; }
+.note { color: #8a4b00; } img { max-width: 100%; } figure { margin: 1em 0; }
+code { background: #f4f4f4; padding: 0 0.2em; }
+"""
+
+
+@dataclass(frozen=True, slots=True)
+class ReportResult:
+    """What a report run wrote.
+
+    Attributes:
+        html: ``report.html``.
+        metrics: ``metrics.json``.
+        pictures: The PNG files written next to them.
+        notes: What the report had to leave out, and why (also shown in it).
+        score: The score against the truth, if one was given.
+    """
+
+    html: Path
+    metrics: Path
+    pictures: tuple[Path, ...]
+    notes: tuple[str, ...]
+    score: Score | None
+
+
+def _e(value: object) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def _num(x: float) -> str:
+    return f"{x:.3f}"
+
+
+def _locate(recorded: str, referrer: Path) -> Path | None:
+    """Find a recorded input path: as given (from the cwd), else beside ``referrer``."""
+    path = Path(recorded)
+    if path.exists():
+        return path
+    if not path.is_absolute() and (beside := referrer.parent / path).exists():
+        return beside
+    return None
+
+
+@dataclass
+class _Inputs:
+    """What the stage found by following the recorded inputs."""
+
+    notes: list[str] = field(default_factory=list)
+    rows: list[tuple[str, str, str]] = field(default_factory=list)  # kind, path, sha256
+    apkm: APKM | None = None
+    keypoints: pd.DataFrame | None = None
+
+    def follow(self, referrer: Path, ref: Mapping[str, Any], kind: str) -> Path | None:
+        """Locate the input ``ref`` of ``referrer``; note a missing or changed one."""
+        path = _locate(str(ref.get("path", "")), referrer)
+        if path is None:
+            self.notes.append(
+                f"the {kind} is not found: {referrer} records {ref.get('path')!r} (looked "
+                f"from the working folder and from {referrer.parent}); pictures left out"
+            )
+            return None
+        digest = sha256_of(path)
+        self.rows.append((kind, str(path), digest))
+        if ref.get("sha256") and digest != ref["sha256"]:
+            self.notes.append(f"{path} has changed since {referrer} was made (sha256 differs)")
+        return path
+
+
+def _png(figure: Figure) -> bytes:
+    buffer = io.BytesIO()
+    # metadata without dates keeps the bytes the same from one run to the next
+    figure.savefig(buffer, format="png", dpi=_DPI, metadata={"Software": None})
+    return buffer.getvalue()
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9.-]+", "_", name).strip("_.") or "action"
+
+
+def _default_pairs(model: TaskConstraints) -> list[tuple[str, str]]:
+    """The pairs of the strongest STTCs that are not before/after, else the strongest."""
+    ranked = sorted(model.sttcs, key=lambda c: (-c.degree, c.a1, c.a2))
+    tying = [c for c in ranked if c.relation not in _SEPARATING]
+    return [(c.a1, c.a2) for c in (tying or ranked)[:_GMM_PAIRS]]
+
+
+def _load_inputs(path: Path) -> _Inputs:
+    """Follow constraints.json to the APKM and the keypoint table, as far as they exist."""
+    found = _Inputs()
+    apkm_path = found.follow(path, json.loads(path.read_bytes())["input"], "APKM")
+    if apkm_path is None:
+        return found
+    try:
+        found.apkm, keypoints_ref = read_apkm(apkm_path)
+    except InputError as err:
+        found.notes.append(f"the APKM cannot be read ({err}); GMMs and timelines left out")
+        return found
+    keypoints_path = found.follow(apkm_path, keypoints_ref, "keypoint table")
+    if keypoints_path is not None:
+        try:
+            found.keypoints = read_keypoints(keypoints_path)
+        except InputError as err:
+            found.notes.append(f"the keypoint table cannot be read ({err}); no timelines")
+    return found
+
+
+def _table(
+    head: Sequence[str], rows: Iterable[Sequence[object]], classes: Iterable[str] = ()
+) -> str:
+    """An HTML table; numbers (already formatted as text) go in ``num`` cells."""
+    out = ["<table><tr>", *(f"<th>{_e(h)}</th>" for h in head), "</tr>"]
+    row_classes = iter(classes)
+    for row in rows:
+        cls = next(row_classes, "")
+        out.append(f'<tr class="{_e(cls)}">' if cls else "<tr>")
+        for cell in row:
+            numeric = isinstance(cell, str) and re.fullmatch(r"-?[\d.]+( ± [\d.]+)?", cell)
+            out.append(f'<td class="num">{_e(cell)}</td>' if numeric else f"<td>{_e(cell)}</td>")
+        out.append("</tr>")
+    out.append("</table>")
+    return "".join(out)
+
+
+def _flat(parameters: Mapping[str, Any], prefix: str = "") -> list[tuple[str, str]]:
+    rows: list[tuple[str, str]] = []
+    for key in sorted(parameters):
+        value = parameters[key]
+        if isinstance(value, Mapping):
+            rows += _flat(value, f"{prefix}{key}.")
+        else:
+            rows.append((f"{prefix}{key}", json.dumps(value, sort_keys=True)))
+    return rows
+
+
+def _triples(title: str, triples: Sequence[Triple]) -> str:
+    if not triples:
+        return f"<p>{_e(title)}: none.</p>"
+    return f"<p>{_e(title)}:</p>" + _table(("a1", "relation", "a2"), triples)
+
+
+def _sttc_row(c: STTC) -> tuple[str, str, str, str]:
+    return (c.a1, c.relation, c.a2, _num(c.degree))
+
+
+def _metrics_html(result: Score, truth: Truth) -> str:
+    rows = [
+        ("precision", _num(result.precision)),
+        ("recall", _num(result.recall)),
+        ("true positives", str(result.tp)),
+        ("false positives (entailed ones included)", str(result.fp)),
+        ("false negatives", str(result.fn)),
+        ("entailed false positives", str(len(result.entailed_fps))),
+        ("on ambiguous pairs (not scored)", str(len(result.ambiguous_hits))),
+        ("subtask partition correct", "yes" if result.subtasks_correct else "no"),
+        ("subtask precedences correct", "yes" if result.precedences_correct else "no"),
+        ("correct learning scenario", "yes" if result.correct_scenario else "no"),
+    ]
+    true_subtasks = [
+        (name, ", ".join(s)) for name, s in zip(truth.subtask_names, truth.subtasks, strict=True)
+    ]
+    order = [
+        (truth.subtask_names[i], "before", truth.subtask_names[j])
+        for i, j in truth.subtask_precedences
+    ]
+    return (
+        f"<h2>Metrics against the truth of {_e(truth.task)}</h2>"
+        + _table(("metric", "value"), rows)
+        + _triples("False negatives (truth STTCs not inferred)", result.false_negatives)
+        + _triples("Entailed false positives (implied by the truth)", result.entailed_fps)
+        + "<p>Subtasks of the truth:</p>"
+        + _table(("subtask", "actions"), true_subtasks)
+        + (_table(("subtask", "", "subtask"), order) if order else "")
+    )
+
+
+def _sttcs_html(model: TaskConstraints, result: Score | None) -> str:
+    head = ["a1", "relation", "a2", "degree"]
+    rows = [list(_sttc_row(c)) for c in model.sttcs]
+    classes: list[str] = []
+    if result is not None:
+        head.append("score")
+        for c, row in zip(model.sttcs, rows, strict=True):
+            verdict = result.verdict(c.a1, c.relation, c.a2) or ""
+            row.append(verdict)
+            classes.append(verdict.replace(" ", "-"))
+    dropped = [
+        (
+            *_sttc_row(d.candidate),
+            "; ".join(f"{c.a1} {c.relation} {c.a2}" for c in d.conflicts_with),
+        )
+        for d in model.dropped
+    ]
+    return (
+        f"<h2>STTCs ({len(model.sttcs)}, in the order chosen)</h2>"
+        + _table(head, rows, classes)
+        + f"<h2>Dropped candidates ({len(model.dropped)})</h2>"
+        + _table(("a1", "relation", "a2", "degree", "conflicts with"), dropped)
+    )
+
+
+def _structure_html(model: TaskConstraints) -> str:
+    subtasks = [(f"S{i + 1}", ", ".join(s)) for i, s in enumerate(model.subtasks)]
+    order = [(f"S{i + 1}", "before", f"S{j + 1}") for i, j in model.subtask_precedences]
+    ssttcs = [
+        (
+            s.a1,
+            s.relation,
+            s.a2,
+            s.keypoints,
+            f"{s.mean:.3f} ± {s.std:.3f}",
+            _num(s.weight),
+            str(s.n),
+        )
+        for s in model.ssttcs
+    ]
+    durations = [
+        (a, str(int(d["n"])), *(_num(float(d[k])) for k in ("mean", "std", "min", "max")))
+        for a, d in sorted(model.durations.items())
+    ]
+    return (
+        f"<h2>Subtasks ({len(model.subtasks)})</h2>"
+        + _table(("subtask", "actions"), subtasks)
+        + (_table(("subtask", "", "subtask"), order) if order else "<p>No precedences.</p>")
+        + f"<h2>SSTTCs ({len(model.ssttcs)})</h2>"
+        + _table(("a1", "relation", "a2", "keypoints", "mean ± std [s]", "weight", "n"), ssttcs)
+        + "<h2>Durations [s]</h2>"
+        + _table(("action", "n", "mean", "std", "min", "max"), durations)
+    )
+
+
+def _figures_html(pictures: Sequence[tuple[str, str, bytes]]) -> str:
+    parts = ["<h2>Pictures</h2>"]
+    for name, caption, png in pictures:
+        data = base64.b64encode(png).decode("ascii")
+        parts.append(
+            f'<figure><img alt="{_e(caption)}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{_e(caption)} (<code>{_e(name)}</code>)</figcaption></figure>"
+        )
+    return "\n".join(parts)
+
+
+def _html(
+    model: TaskConstraints,
+    inputs: Sequence[tuple[str, str, str]],
+    notes: Sequence[str],
+    scored: tuple[Score, Truth] | None,
+    pictures: Sequence[tuple[str, str, bytes]],
+) -> str:
+    notes_html = "".join(f'<li class="note">{_e(n)}</li>' for n in notes)
+    return "\n".join(
+        [
+            '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">',
+            "<title>ttm-pipe report</title>",
+            f"<style>{_CSS}</style></head><body>",
+            "<h1>Temporal task model</h1>",
+            _table(("input", "path", "sha256"), inputs),
+            f"<ul>{notes_html}</ul>" if notes else "",
+            "<h2>Parameters</h2>",
+            _table(("parameter", "value"), _flat(model.parameters)),
+            _metrics_html(*scored) if scored is not None else "",
+            _sttcs_html(model, scored[0] if scored is not None else None),
+            _structure_html(model),
+            _figures_html(pictures),
+            "</body></html>\n",
+        ]
+    )
+
+
+def _pictures(
+    model: TaskConstraints,
+    apkm: APKM | None,
+    keypoints: pd.DataFrame | None,
+    chosen: Sequence[tuple[str, str]],
+    demos: int,
+) -> list[tuple[str, str, bytes]]:
+    """(file name, caption, PNG) of every picture."""
+    pictures = [("graph.png", "The constraint graph", _png(constraint_graph_figure(model)))]
+    names = {"graph.png", "timeline.png"}
+    eps = float(model.parameters.get("epsilon", 0.1))
+    for a1, a2 in chosen:
+        pair = apkm.pair(a1, a2) if apkm is not None else None
+        if pair is None:
+            continue
+        name, k = f"gmm_{_safe(a1)}__{_safe(a2)}.png", 1
+        while name in names:  # two ids with the same safe name
+            k += 1
+            name = f"gmm_{_safe(a1)}__{_safe(a2)}_{k}.png"
+        names.add(name)
+        caption = f"The GMMs of ({a1}, {a2}), equality margin {eps:g} s"
+        pictures.append((name, caption, _png(gmm_panel(pair, eps))))
+    if keypoints is not None and demos > 0:
+        shown = sorted(keypoints["demo_id"].unique())[:demos]
+        caption = f"The first {len(shown)} demonstrations"
+        pictures.append(("timeline.png", caption, _png(timeline_figure(keypoints, shown))))
+    return pictures
+
+
+def _metrics(
+    model: TaskConstraints, inputs: Sequence[tuple[str, str, str]], result: Score | None
+) -> dict[str, Any]:
+    """The content of metrics.json: inputs, counts and, with a truth, the score."""
+    refs = {kind: {"path": path, "sha256": digest} for kind, path, digest in inputs}
+    doc: dict[str, Any] = {
+        "schema": "metrics/1",
+        "constraints": refs["constraints"],
+        "truth": refs.get("truth"),
+        "counts": {
+            "actions": len(model.actions),
+            "sttcs": len(model.sttcs),
+            "dropped": len(model.dropped),
+            "subtasks": len(model.subtasks),
+            "subtask_precedences": len(model.subtask_precedences),
+            "ssttcs": len(model.ssttcs),
+        },
+    }
+    return doc | score_dict(result) if result is not None else doc
+
+
+def report(
+    constraints_path: Path | str,
+    output_dir: Path | str,
+    truth_path: Path | str | None = None,
+    pairs: Sequence[tuple[str, str]] = (),
+    demos: int = 3,
+) -> ReportResult:
+    """Write ``report.html``, ``metrics.json`` and the pictures of a model to ``output_dir``.
+
+    Args:
+        constraints_path: The learned model (``constraints.json``).
+        output_dir: Folder to write into (made if missing); other files in it are kept.
+        truth_path: A ``truth.json`` to score against.
+        pairs: Action pairs whose four GMMs to draw (default: those of the up to four
+            strongest STTCs that are not before/after, else of the four strongest).
+        demos: How many demonstrations (the first by id) to draw as timelines.
+
+    Raises:
+        InputError: ``constraints_path`` or ``truth_path`` is missing or invalid, or the
+            truth's STTCs contradict each other.
+        UsageError: A pair of ``pairs`` has no APKM (its actions never co-occur).
+        OutputError: A file cannot be written.
+    """
+    constraints_path, output_dir = Path(constraints_path), Path(output_dir)
+    model = read_constraints(constraints_path)
+    inputs = [("constraints", str(constraints_path), sha256_of(constraints_path))]
+    scored = None
+    if truth_path is not None:
+        truth = read_truth(Path(truth_path))
+        inputs.append(("truth", str(truth_path), sha256_of(Path(truth_path))))
+        try:
+            scored = (score(model, truth), truth)
+        except InfeasibleError as err:
+            raise InputError(truth_path, str(err)) from err
+    found = _load_inputs(constraints_path)
+    inputs += found.rows
+    chosen = list(pairs) or _default_pairs(model)
+    if found.apkm is not None:
+        for a1, a2 in chosen:
+            if found.apkm.pair(a1, a2) is None:
+                msg = f"no APKM of ({a1!r}, {a2!r}) in {found.rows[0][1]}: they never co-occur"
+                raise UsageError(msg)
+    elif pairs:
+        found.notes.append("no APKM: the GMMs of the chosen pairs are left out")
+    pictures = _pictures(model, found.apkm, found.keypoints, chosen, demos)
+    result = scored[0] if scored is not None else None
+
+    written: list[Path] = []
+    for name, _, png in pictures:
+        with atomic_output(output_dir / name) as tmp:
+            tmp.write_bytes(png)
+        written.append(output_dir / name)
+    with atomic_output(output_dir / "metrics.json") as tmp:
+        text = json.dumps(_metrics(model, inputs, result), indent=1, allow_nan=False)
+        tmp.write_text(text + "\n", encoding="utf-8")
+    page = _html(model, inputs, found.notes, scored, pictures)
+    with atomic_output(output_dir / "report.html") as tmp:  # last: the set is complete
+        tmp.write_text(page, encoding="utf-8")
+    return ReportResult(
+        html=output_dir / "report.html",
+        metrics=output_dir / "metrics.json",
+        pictures=tuple(written),
+        notes=tuple(found.notes),
+        score=result,
+    )

@@ -1,0 +1,202 @@
+"""Figures: the GMM pictures shade exactly the fuzzy degrees; the constraint graph.
+
+The shaded areas are measured on the drawn polygons (shoelace formula) and compared
+with degrees computed here from scipy's normal CDF, independently of
+:mod:`pipeline.model.fuzzy`.
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from matplotlib.axes import Axes
+from matplotlib.collections import PathCollection, PolyCollection
+from matplotlib.figure import Figure
+from matplotlib.patches import FancyArrowPatch, Rectangle
+from numpy.typing import NDArray
+from scipy.stats import norm
+
+from pipeline.model.allen import KEYPOINTS
+from pipeline.model.apkm import PairModel
+from pipeline.model.constraints import STTC, TaskConstraints
+from pipeline.model.fuzzy import point_degrees
+from pipeline.model.mixture import Mixture
+from pipeline.plots.gmm import COLOURS, gmm_figure, gmm_panel
+from pipeline.plots.graph import constraint_graph_figure, display_edge, graph_layout
+
+EPS = 0.1
+
+MIXTURES = {
+    # one component inside the margin: its whole weight is "equals", stacked on f_ne
+    "three modes": Mixture(
+        np.array([0.3, 0.5, 0.2]), np.array([-0.4, 0.02, 0.6]), np.array([0.15, 0.05, 0.2]), 90
+    ),
+    # a narrow component at the floor std, with tails inside the margin
+    "narrow": Mixture(np.array([1.0]), np.array([-0.12]), np.array([0.0136]), 30),
+    "far after": Mixture(np.array([0.6, 0.4]), np.array([3.0, 5.0]), np.array([0.3, 1.0]), 40),
+    "only equals": Mixture(np.array([1.0]), np.array([0.0]), np.array([0.03]), 12),
+}
+
+
+def reference_degrees(m: Mixture, eps: float) -> dict[str, float]:
+    before = after = 0.0
+    for w, mu, sd in zip(m.weights, m.means, m.stds, strict=True):
+        if abs(mu) > eps:
+            before += w * norm.cdf(-eps, loc=mu, scale=sd)
+            after += w * (1.0 - norm.cdf(eps, loc=mu, scale=sd))
+    return {"before": before, "equals": 1.0 - before - after, "after": after}
+
+
+def pair_of(m: Mixture, seed: int = 0) -> PairModel:
+    rng = np.random.default_rng(seed)
+    component = rng.choice(len(m.weights), size=m.n, p=m.weights)
+    samples: NDArray[np.float64] = rng.normal(m.means[component], m.stds[component])
+    return PairModel(
+        "hold cup", "pour milk", dict.fromkeys(KEYPOINTS, samples), dict.fromkeys(KEYPOINTS, m)
+    )
+
+
+def polygon_area(vertices: NDArray[np.float64]) -> float:
+    x, y = vertices[:, 0], vertices[:, 1]
+    return float(abs(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))) / 2)
+
+
+def shaded_areas(ax: Axes) -> dict[str, float]:
+    areas: dict[str, float] = dict.fromkeys(COLOURS, 0.0)
+    for collection in ax.collections:
+        gid = collection.get_gid()
+        if isinstance(collection, PolyCollection) and gid in areas:
+            areas[gid] += sum(polygon_area(p.vertices) for p in collection.get_paths())
+    return areas
+
+
+def one_axes(figure: Figure) -> Axes:
+    (ax,) = figure.axes
+    return ax
+
+
+@pytest.mark.parametrize("name", MIXTURES)
+def test_shaded_areas_are_the_fuzzy_degrees(name: str) -> None:
+    m = MIXTURES[name]
+    ax = one_axes(gmm_figure(pair_of(m), "ee", EPS))
+    areas = shaded_areas(ax)
+    expected = reference_degrees(m, EPS)
+    for relation in COLOURS:
+        assert areas[relation] == pytest.approx(expected[relation], abs=1e-3), relation
+    assert sum(areas.values()) == pytest.approx(1.0, abs=1e-3)
+    computed = point_degrees(m, EPS)
+    assert computed == pytest.approx(expected, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", MIXTURES)
+def test_gmm_figure_has_histogram_black_density_margin_lines_and_degrees(name: str) -> None:
+    m = MIXTURES[name]
+    ax = one_axes(gmm_figure(pair_of(m), "ss", EPS, ax_title="my title"))
+    assert ax.get_title() == "my title"
+    assert any(isinstance(p, Rectangle) for p in ax.patches)  # the histogram's bars
+    (curve,) = [line for line in ax.lines if line.get_color() == "black"]
+    x, y = (np.asarray(v, dtype=np.float64) for v in curve.get_data())
+    assert float(np.sum((y[1:] + y[:-1]) / 2 * np.diff(x))) == pytest.approx(1.0, abs=1e-3)
+    dashed = sorted(
+        float(np.asarray(line.get_xdata(), dtype=np.float64)[0])
+        for line in ax.lines
+        if line.get_linestyle() == "--"
+    )
+    assert dashed == [-EPS, EPS]
+    legend = ax.get_legend()
+    assert legend is not None
+    texts = [t.get_text() for t in legend.get_texts()]
+    expected = reference_degrees(m, EPS)
+    for relation in COLOURS:
+        assert f"{relation} {expected[relation]:.3f}" in texts
+    assert f"samples (n={m.n})" in texts
+    assert "mixture density f" in texts
+
+
+def test_the_shading_follows_the_equality_margin() -> None:
+    m = MIXTURES["three modes"]
+    wide = shaded_areas(one_axes(gmm_figure(pair_of(m), "ss", 0.5)))
+    assert wide == pytest.approx(reference_degrees(m, 0.5), abs=1e-3)
+    assert wide["equals"] > shaded_areas(one_axes(gmm_figure(pair_of(m), "ss", EPS)))["equals"]
+
+
+def test_gmm_panel_draws_the_four_keypoint_sets() -> None:
+    m = MIXTURES["three modes"]
+    figure = gmm_panel(pair_of(m), EPS)
+    assert len(figure.axes) == 4
+    for ax, key in zip(figure.axes, KEYPOINTS, strict=True):
+        assert ax.get_title().startswith(f"{key}: ")
+        assert shaded_areas(ax) == pytest.approx(reference_degrees(m, EPS), abs=1e-3)
+    suptitle = figure.get_suptitle()
+    assert "hold cup" in suptitle
+    assert "pour milk" in suptitle
+
+
+def graph_model() -> TaskConstraints:
+    sttcs = (
+        STTC("hold cup", "contains", "pour milk", 0.95),
+        STTC("approach cup", "meets", "hold cup", 0.9),
+        STTC("approach milk", "meets", "pour milk", 0.85),
+        STTC("approach cup", "overlaps", "approach milk", 0.7),
+        STTC("place cup", "met_by", "hold cup", 0.8),
+        STTC("place cup", "before", "retreat", 0.8),
+        STTC("pour milk", "before", "retreat", 0.6),
+    )
+    members = ("approach cup", "approach milk", "hold cup", "place cup", "pour milk")
+    return TaskConstraints(
+        actions=(*members, "retreat"),
+        relations=(),
+        sttcs=sttcs,
+        dropped=(),
+        subtasks=(members, ("retreat",)),
+        subtask_precedences=((0, 1),),
+        ssttcs=(),
+    )
+
+
+def test_graph_draws_every_action_and_labels_every_sttc_with_a_base_relation() -> None:
+    model = graph_model()
+    (ax,) = constraint_graph_figure(model).axes
+    (nodes,) = [c for c in ax.collections if isinstance(c, PathCollection)]
+    assert np.asarray(nodes.get_offsets()).shape == (len(model.actions), 2)
+    assert len({tuple(c) for c in nodes.get_facecolor()}) == 2  # one colour per subtask
+    texts = [t.get_text() for t in ax.texts]
+    for c in model.sttcs:
+        assert display_edge(c.a1, c.relation, c.a2)[1] in texts
+    assert "contains" not in texts
+    assert "met_by" not in texts
+    for action in model.actions:
+        assert action in texts
+    legend = ax.get_legend()
+    assert legend is not None
+    assert any(t.get_text().startswith("S2: retreat") for t in legend.get_texts())
+
+
+def test_graph_draws_before_arrows_dashed_and_the_others_solid() -> None:
+    (ax,) = constraint_graph_figure(graph_model()).axes
+    arrows = [p for p in ax.patches if isinstance(p, FancyArrowPatch)]
+    assert len(arrows) == len(graph_model().sttcs)
+    styles = sorted(str(p.get_linestyle()) for p in arrows)
+    assert styles == ["dashed"] * 2 + ["solid"] * 5
+
+
+def test_graph_layout_is_deterministic_and_ordered_by_precedence() -> None:
+    model = graph_model()
+    first, second = graph_layout(model), graph_layout(model)
+    assert first == second
+    assert all(first[a][0] < first["retreat"][0] for a in model.subtasks[0])
+
+    def png() -> bytes:
+        buffer = io.BytesIO()
+        constraint_graph_figure(model).savefig(buffer, format="png", metadata={"Software": None})
+        return buffer.getvalue()
+
+    assert png() == png()
+
+
+def test_graph_of_an_empty_model_is_a_figure() -> None:
+    empty = TaskConstraints((), (), (), (), (), (), ())
+    (ax,) = constraint_graph_figure(empty).axes
+    assert [t.get_text() for t in ax.texts] == ["no actions"]
