@@ -68,7 +68,8 @@ def shaded_areas(ax: Axes) -> dict[str, float]:
     for collection in ax.collections:
         gid = collection.get_gid()
         if isinstance(collection, PolyCollection) and gid in areas:
-            areas[gid] += sum(polygon_area(p.vertices) for p in collection.get_paths())
+            for path in collection.get_paths():
+                areas[gid] += polygon_area(np.asarray(path.vertices, dtype=np.float64))
     return areas
 
 
@@ -161,7 +162,8 @@ def test_graph_draws_every_action_and_labels_every_sttc_with_a_base_relation() -
     (ax,) = constraint_graph_figure(model).axes
     (nodes,) = [c for c in ax.collections if isinstance(c, PathCollection)]
     assert np.asarray(nodes.get_offsets()).shape == (len(model.actions), 2)
-    assert len({tuple(c) for c in nodes.get_facecolor()}) == 2  # one colour per subtask
+    colours = np.asarray(nodes.get_facecolor(), dtype=np.float64)
+    assert len(np.unique(colours, axis=0)) == 2  # one colour per subtask
     texts = [t.get_text() for t in ax.texts]
     for c in model.sttcs:
         assert display_edge(c.a1, c.relation, c.a2)[1] in texts
