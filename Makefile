@@ -15,13 +15,14 @@ FORMATS  := $(patsubst sample_logs/%/,%,$(dir $(wildcard $(foreach d,$(DATASETS)
 KEYPOINTS := $(foreach d,$(DATASETS),build/$(d)/keypoints.parquet) \
              $(foreach f,$(FORMATS),build/$(f)/keypoints.parquet)
 TIMELINES := $(foreach d,$(DATASETS),build/$(d)/timeline.png)
+REPORTS   := $(foreach d,$(DATASETS),build/$(d)/report/report.html)
 BENCHMARKS := pouring muesli motor_disassembly
 
-.PHONY: all venv test lint format sample-logs figures clean
+.PHONY: all venv test lint format sample-logs figures sweep clean
 .DELETE_ON_ERROR:
 .SECONDEXPANSION:
 
-all: $(KEYPOINTS) $(TIMELINES)
+all: $(KEYPOINTS) $(TIMELINES) $(REPORTS)
 
 venv: $(STAMP)
 
@@ -42,6 +43,16 @@ $(foreach d,$(DATASETS),build/$(d)/keypoints.parquet): build/%/keypoints.parquet
 $(foreach f,$(FORMATS),build/$(f)/keypoints.parquet): build/%/keypoints.parquet: \
 		$(STAMP) $$(shell find sample_logs/$$* -type f)
 	$(TTM) extract sample_logs/$* -o $@
+
+build/%/apkm.json: build/%/keypoints.parquet
+	$(TTM) fit $< -o $@
+
+build/%/constraints.json: build/%/apkm.json
+	$(TTM) infer $< -o $@
+
+# Scored against the dataset's truth.json where it has one.
+build/%/report/report.html: build/%/constraints.json
+	$(TTM) report $< -o $(@D) $(if $(wildcard sample_logs/$*/truth.json),--truth sample_logs/$*/truth.json)
 
 build/%/timeline.png: build/%/keypoints.parquet
 	$(TTM) timeline $< -o $@ --count 3 --title "$*: the first 3 demonstrations"
@@ -64,12 +75,23 @@ format: $(STAMP)
 sample-logs: $(STAMP)
 	$(BIN)/python sample_logs/generate.py
 
+# The threshold sweep that chooses the default tau (README, "Infer").
+sweep: $(foreach b,$(BENCHMARKS),build/$(b)/apkm.json)
+	$(TTM) sweep $(foreach b,$(BENCHMARKS),build/$(b)/apkm.json) \
+		$(foreach b,$(BENCHMARKS),--truth sample_logs/$(b)/truth.json) \
+		--taus 0.5:0.99:0.01 -o build/sweep
+
 # The pictures the README shows, from the bundled benchmarks.
-figures: $(foreach b,$(BENCHMARKS),build/$(b)/keypoints.parquet)
+figures: $(foreach b,$(BENCHMARKS),build/$(b)/keypoints.parquet) sweep \
+		$(foreach b,$(BENCHMARKS),build/$(b)/report/report.html)
 	mkdir -p sample_logs/figures
+	cp build/sweep/sweep.png sample_logs/figures/tau_sweep.png
+	cp build/pouring/report/gmm_hold_cup__pour_milk.png sample_logs/figures/gmm_pouring.png
+	cp build/muesli/report/graph.png sample_logs/figures/graph_muesli.png
 	$(foreach b,$(BENCHMARKS),$(TTM) timeline build/$(b)/keypoints.parquet \
 		-o sample_logs/figures/timeline_$(b).png --count 3 \
 		--title "$(b): 3 synthetic demonstrations" &&) true
 
 clean:
 	rm -rf build
+.SECONDARY:

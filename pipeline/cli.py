@@ -10,13 +10,13 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, ParamSpec, TypeVar
+from typing import Annotated, ParamSpec, TypeVar, cast
 
 import typer
 from rich.markup import escape
 
 from pipeline._version import __version__
-from pipeline.errors import PipelineError
+from pipeline.errors import PipelineError, UsageError
 from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.model.constraints import Method
 from pipeline.model.inference import DEFAULT_TAU
@@ -25,6 +25,8 @@ from pipeline.stages.extract import ExtractOptions, extract
 from pipeline.stages.fit import DEFAULT_IGNORE, FitOptions, fit
 from pipeline.stages.infer import DEFAULT_EPSILON, InferOptions, infer
 from pipeline.stages.progress import stderr
+from pipeline.stages.report import report
+from pipeline.stages.sweep import parse_grid, sweep
 from pipeline.stages.synth import RecordingFormat, SynthOptions, synth
 from pipeline.stages.timeline import timeline
 
@@ -183,6 +185,77 @@ def infer_command(
         f"{_count(len(model.subtasks), 'subtask')}, {_count(len(model.ssttcs), 'SSTTC')} "
         f"-> {result.output}"
     )
+
+
+@app.command("report")
+@_handle_errors
+def report_command(
+    constraints: Annotated[
+        Path, typer.Argument(help="Constraints file (constraints.json).", show_default=False)
+    ],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the report.")],
+    truth: Annotated[
+        Path | None,
+        typer.Option(help="Ground truth to score against (truth.json).", show_default=False),
+    ] = None,
+    pair: Annotated[
+        list[str] | None,
+        typer.Option(
+            help='Action pair whose GMMs to draw, "a1,a2" (repeatable).', show_default=False
+        ),
+    ] = None,
+    demos: Annotated[int, typer.Option(help="Demonstrations drawn as timelines.")] = 3,
+) -> None:
+    """Write an HTML report (and metrics.json) of learned constraints."""
+    pairs = []
+    for text in pair or ():
+        a1, sep, a2 = text.partition(",")
+        if not sep or not a1.strip() or not a2.strip():
+            msg = f'--pair takes "a1,a2", got {text!r}'
+            raise UsageError(msg)
+        pairs.append((a1.strip(), a2.strip()))
+    result = report(constraints, output, truth, pairs, demos)
+    for note in result.notes:
+        _say(f"report: note: {note}")
+    if result.score is not None:
+        score = result.score
+        _say(
+            f"report: precision {score.precision:.3f}, recall {score.recall:.3f} "
+            f"(TP {score.tp}, FP {score.fp}, FN {score.fn}), "
+            f"subtasks {'right' if score.subtasks_correct else 'wrong'}, "
+            f"precedences {'right' if score.precedences_correct else 'wrong'}"
+        )
+    _say(f"report: {result.html}, {result.metrics}")
+
+
+@app.command("sweep")
+@_handle_errors
+def sweep_command(
+    apkm: Annotated[list[Path], typer.Argument(help="APKM files.", show_default=False)],
+    truth: Annotated[
+        list[Path], typer.Option(help="Truth of each APKM file, in order (repeatable).")
+    ],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the results.")],
+    taus: Annotated[
+        str, typer.Option(help="Grid of tau: start:stop:step or a,b,c.")
+    ] = "0.3:0.95:0.05",
+    epsilon: Annotated[float, typer.Option(help="Equality margin, seconds.")] = DEFAULT_EPSILON,
+    methods: Annotated[str, typer.Option(help="Methods, comma-separated.")] = "apkm,symbolic",
+) -> None:
+    """Score inference over a grid of tau on fitted datasets (sweep.csv, sweep.png)."""
+    chosen = [m.strip() for m in methods.split(",") if m.strip()]
+    if unknown := [m for m in chosen if m not in ("apkm", "symbolic")]:
+        msg = f"unknown method {unknown[0]!r}; choose apkm and/or symbolic"
+        raise UsageError(msg)
+    result = sweep(
+        apkm,
+        truth,
+        output,
+        parse_grid(taus),
+        methods=cast("list[Method]", chosen),
+        epsilon=epsilon,
+    )
+    _say(f"sweep: {_count(len(result.rows), 'row')} -> {result.table}, {result.picture}")
 
 
 @app.command("synth")

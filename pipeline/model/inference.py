@@ -62,9 +62,12 @@ __all__ = [
     "symbolic_degrees",
 ]
 
-DEFAULT_TAU: Final = 0.5
-"""Least degree a pair's best relation needs to become a candidate STTC; the threshold
-sweep in the README is what chooses this value."""
+DEFAULT_TAU: Final = 0.95
+"""Least degree a pair's best relation needs to become a candidate STTC. Chosen by the
+sweep in the README (``make sweep``): on all demonstrations of the three benchmarks,
+every tau in [0.92, 0.99] gives the right subtasks and precedences with both methods;
+below 0.92 the muesli task's commonest subtask orders (cut banana before pour milk in
+56 of 60 demonstrations) become precedences. 0.95 sits inside that range."""
 
 KEYPOINT_NAMES: Final[dict[Keypoints, str]] = {
     "ss": "start-start",

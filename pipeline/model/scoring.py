@@ -27,11 +27,19 @@ from dataclasses import dataclass
 from typing import Any, Final, Literal
 
 from pipeline.errors import InfeasibleError
-from pipeline.model.allen import ALL, Relation, compose_masks, converse_mask, mask
+from pipeline.model.allen import ALL, Relation, compose_masks, converse, converse_mask, mask
 from pipeline.model.constraints import TaskConstraints
 from pipeline.model.truth import Truth, normalise
 
-__all__ = ["Score", "Triple", "Verdict", "score", "score_dict", "truth_closure"]
+__all__ = [
+    "Score",
+    "Triple",
+    "Verdict",
+    "score",
+    "score_dict",
+    "truth_closure",
+    "truth_relation",
+]
 
 Triple = tuple[str, Relation, str]
 """An STTC as ``(a1, relation, a2)`` with ``a1 < a2``."""
@@ -227,6 +235,25 @@ def score(model: TaskConstraints, truth: Truth) -> Score:
         subtasks_correct=subtasks_correct,
         precedences_correct=_transitive(learned_order) == _transitive(true_order),
     )
+
+
+def truth_relation(truth: Truth, a1: str, a2: str) -> str:
+    """Return what the truth says of (a1, a2), read in that order ("" if nothing).
+
+    >>> from pipeline.model.truth import TruthConstraint
+    >>> t = Truth(
+    ...     "t", ("a", "b"), (TruthConstraint("a", "during", "b", "specified"),), (), (), (), ()
+    ... )
+    >>> truth_relation(t, "b", "a"), truth_relation(t, "a", "c")
+    ('contains', '')
+    """
+    for c in truth.sttcs:
+        if {c.a1, c.a2} == {a1, a2}:
+            return c.relation if c.a1 == a1 else converse(c.relation)
+    for a in truth.ambiguous:
+        if {a.a1, a.a2} == {a1, a2}:
+            return f"{a.relation if a.a1 == a1 else converse(a.relation)} (ambiguous)"
+    return ""
 
 
 def _listed(triples: Iterable[Triple]) -> list[dict[str, str]]:

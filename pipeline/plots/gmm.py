@@ -81,6 +81,7 @@ def mixture_densities(
 def _grid(m: Mixture, samples: NDArray[np.float64], eps: float) -> NDArray[np.float64]:
     lo = min(float(samples.min()), float(np.min(m.means - _TAIL * m.stds)), -eps)
     hi = max(float(samples.max()), float(np.max(m.means + _TAIL * m.stds)), eps)
+    lo, hi = lo - 0.03 * (hi - lo), hi + 0.03 * (hi - lo)  # the margin's lines off the frame
     pieces = [np.linspace(lo, hi, _GRID), np.array([-eps, eps])]
     pieces += [
         np.linspace(mu - _TAIL * sd, mu + _TAIL * sd, _LOCAL)

@@ -23,7 +23,6 @@ import matplotlib as mpl
 mpl.use("Agg")  # files only: no display is needed or wanted
 
 import networkx as nx
-from matplotlib.axes import Axes
 from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -123,7 +122,7 @@ def _palette(n: int) -> list[str]:
     return [colours[i % len(colours)] for i in range(n)]
 
 
-def _legend(ax: Axes, subtasks: list[tuple[str, ...]], colours: list[str]) -> None:
+def _legend(figure: Figure, subtasks: list[tuple[str, ...]], colours: list[str]) -> None:
     handles: list[Patch | Line2D] = []
     for i, (members, colour) in enumerate(zip(subtasks, colours, strict=True)):
         names = ", ".join(sorted(members)[:_LIST_MAX])
@@ -131,9 +130,7 @@ def _legend(ax: Axes, subtasks: list[tuple[str, ...]], colours: list[str]) -> No
         handles.append(Patch(facecolor=colour, label=f"S{i + 1}: {names}{more}"))
     handles.append(Line2D([], [], color="black", linewidth=1.4, label="ties a subtask"))
     handles.append(Line2D([], [], color="0.55", linestyle="--", label="before"))
-    ax.legend(
-        handles=handles, fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0)
-    )
+    figure.legend(handles=handles, fontsize=7, frameon=False, loc="outside right upper")
 
 
 def constraint_graph_figure(model: TaskConstraints, title: str = "") -> Figure:
@@ -218,5 +215,5 @@ def constraint_graph_figure(model: TaskConstraints, title: str = "") -> Figure:
     ax.set_xlim(min(xs) - 1.5, max(xs) + 1.5)
     ax.set_ylim(min(ys) - 1.0, max(ys) + 0.8)
     ax.set_aspect("equal")
-    _legend(ax, subtasks, colours)
+    _legend(figure, subtasks, colours)
     return figure

@@ -39,7 +39,7 @@ from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
 from pipeline.model.apkm import APKM
 from pipeline.model.constraints import STTC, TaskConstraints
-from pipeline.model.scoring import Score, Triple, score, score_dict
+from pipeline.model.scoring import Score, Triple, score, score_dict, truth_relation
 from pipeline.model.truth import Truth
 from pipeline.plots.gmm import gmm_panel
 from pipeline.plots.graph import constraint_graph_figure
@@ -50,6 +50,7 @@ __all__ = ["ReportResult", "report"]
 _DPI: Final = 100
 _GMM_PAIRS: Final = 4
 _SEPARATING: Final = frozenset({"before", "after"})
+_TOUCHING: Final = frozenset({"meets", "met_by"})
 _CSS: Final = """
 body { font-family: sans-serif; margin: 2em auto; max-width: 72em; color: #222; }
 table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
@@ -136,8 +137,12 @@ def _safe(name: str) -> str:
 
 
 def _default_pairs(model: TaskConstraints) -> list[tuple[str, str]]:
-    """The pairs of the strongest STTCs that are not before/after, else the strongest."""
-    ranked = sorted(model.sttcs, key=lambda c: (-c.degree, c.a1, c.a2))
+    """The pairs of the strongest STTCs that are not before/after, else the strongest.
+
+    Relations that overlap in time (contains, overlaps, ...) come before meets and
+    met_by: their GMMs show the most (the offsets a robot must keep).
+    """
+    ranked = sorted(model.sttcs, key=lambda c: (c.relation in _TOUCHING, -c.degree, c.a1, c.a2))
     tying = [c for c in ranked if c.relation not in _SEPARATING]
     return [(c.a1, c.a2) for c in (tying or ranked)[:_GMM_PAIRS]]
 
@@ -186,7 +191,8 @@ def _flat(parameters: Mapping[str, Any], prefix: str = "") -> list[tuple[str, st
         if isinstance(value, Mapping):
             rows += _flat(value, f"{prefix}{key}.")
         else:
-            rows.append((f"{prefix}{key}", json.dumps(value, sort_keys=True)))
+            text = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+            rows.append((f"{prefix}{key}", text))
     return rows
 
 
@@ -231,15 +237,16 @@ def _metrics_html(result: Score, truth: Truth) -> str:
     )
 
 
-def _sttcs_html(model: TaskConstraints, result: Score | None) -> str:
+def _sttcs_html(model: TaskConstraints, scored: tuple[Score, Truth] | None) -> str:
     head = ["a1", "relation", "a2", "degree"]
     rows = [list(_sttc_row(c)) for c in model.sttcs]
     classes: list[str] = []
-    if result is not None:
-        head.append("score")
+    if scored is not None:
+        result, truth = scored
+        head += ["score", "truth"]
         for c, row in zip(model.sttcs, rows, strict=True):
             verdict = result.verdict(c.a1, c.relation, c.a2) or ""
-            row.append(verdict)
+            row += [verdict, truth_relation(truth, c.a1, c.a2)]
             classes.append(verdict.replace(" ", "-"))
     dropped = [
         (
@@ -316,7 +323,7 @@ def _html(
             "<h2>Parameters</h2>",
             _table(("parameter", "value"), _flat(model.parameters)),
             _metrics_html(*scored) if scored is not None else "",
-            _sttcs_html(model, scored[0] if scored is not None else None),
+            _sttcs_html(model, scored),
             _structure_html(model),
             _figures_html(pictures),
             "</body></html>\n",

@@ -212,7 +212,7 @@ def test_symbolic_degrees_are_relative_frequencies_of_crisp_relations() -> None:
     assert degrees.degrees["before"] == pytest.approx(2 / 3)
     assert degrees.degrees["meets"] == pytest.approx(1 / 3)
     assert sum(degrees.degrees.values()) == pytest.approx(1.0)
-    model = infer_constraints(apkm, method="symbolic")
+    model = infer_constraints(apkm, tau=0.5, method="symbolic")
     assert [(c.a1, c.relation, c.a2) for c in model.sttcs] == [("a", "before", "b")]
     assert model.sttcs[0].degree == pytest.approx(2 / 3)
     assert model.parameters["method"] == "symbolic"

@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
 from pipeline.errors import InfeasibleError
+from pipeline.io.truth import read_truth
 from pipeline.model.allen import ALL, Relation, mask, relations_of
 from pipeline.model.constraints import STTC, TaskConstraints
 from pipeline.model.scoring import Score, score, score_dict, truth_closure
 from pipeline.model.truth import Ambiguous, Truth, TruthConstraint
 
 Spec = tuple[str, Relation, str]
+SAMPLE_LOGS = Path(__file__).parents[2] / "sample_logs"
 
 
 def learned(
@@ -187,3 +191,25 @@ def test_score_is_frozen() -> None:
     assert isinstance(s, Score)
     with pytest.raises(AttributeError):
         s.subtasks_correct = False  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("task", ["pouring", "muesli", "motor_disassembly"])
+def test_the_truth_itself_scores_perfectly_and_entails_what_it_leaves_out(task: str) -> None:
+    truth = read_truth(SAMPLE_LOGS / task / "truth.json")
+    model = TaskConstraints(
+        actions=truth.actions,
+        relations=(),
+        sttcs=tuple(STTC(c.a1, c.relation, c.a2, 1.0) for c in truth.sttcs),
+        dropped=(),
+        subtasks=truth.subtasks,
+        subtask_precedences=truth.subtask_precedences,
+        ssttcs=(),
+    )
+    s = score(model, truth)
+    assert (s.precision, s.recall, s.fp, s.correct_scenario) == (1.0, 1.0, 0, True)
+    # With the entailed STTCs left out of the truth, the model's ones become FPs, and
+    # composition recovers some of them from the specified ones.
+    specified = replace(truth, sttcs=tuple(c for c in truth.sttcs if c.kind == "specified"))
+    s = score(model, specified)
+    assert s.fp == len(truth.sttcs) - len(specified.sttcs)
+    assert set(s.entailed_fps) <= set(s.false_positives)

@@ -159,7 +159,8 @@ def graph_model() -> TaskConstraints:
 
 def test_graph_draws_every_action_and_labels_every_sttc_with_a_base_relation() -> None:
     model = graph_model()
-    (ax,) = constraint_graph_figure(model).axes
+    figure = constraint_graph_figure(model)
+    (ax,) = figure.axes
     (nodes,) = [c for c in ax.collections if isinstance(c, PathCollection)]
     assert np.asarray(nodes.get_offsets()).shape == (len(model.actions), 2)
     colours = np.asarray(nodes.get_facecolor(), dtype=np.float64)
@@ -171,8 +172,7 @@ def test_graph_draws_every_action_and_labels_every_sttc_with_a_base_relation() -
     assert "met_by" not in texts
     for action in model.actions:
         assert action in texts
-    legend = ax.get_legend()
-    assert legend is not None
+    (legend,) = figure.legends
     assert any(t.get_text().startswith("S2: retreat") for t in legend.get_texts())
 
 

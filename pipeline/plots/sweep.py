@@ -1,0 +1,57 @@
+"""Precision and recall against a swept parameter, per dataset and method."""
+
+from __future__ import annotations
+
+import matplotlib as mpl
+
+mpl.use("Agg")  # files only
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+__all__ = ["sweep_figure"]
+
+_STYLE = {"apkm": "-", "symbolic": "--"}
+
+
+def sweep_figure(table: pd.DataFrame, parameter: str, epsilon: float) -> Figure:
+    """One panel per dataset: precision and recall of each method against ``parameter``.
+
+    ``table`` has the columns dataset, method, ``parameter``, precision, recall,
+    subtasks_correct and precedences_correct; a dot marks the values where both are
+    right (a correct learning scenario).
+    """
+    datasets = sorted(table["dataset"].unique())
+    figure = Figure(figsize=(5.2 * len(datasets), 3.8), layout="constrained")
+    axes = figure.subplots(1, len(datasets), squeeze=False)[0]
+    for ax, dataset in zip(axes, datasets, strict=True):
+        rows = table[table["dataset"] == dataset]
+        for method, unsorted in rows.groupby("method", sort=True):
+            style = _STYLE.get(str(method), ":")
+            group = unsorted.sort_values(parameter)
+            ax.plot(
+                group[parameter],
+                group["precision"],
+                style,
+                color="tab:blue",
+                label=f"precision ({method})",
+            )
+            ax.plot(
+                group[parameter],
+                group["recall"],
+                style,
+                color="tab:orange",
+                label=f"recall ({method})",
+            )
+            right = group[
+                group["subtasks_correct"].astype(bool) & group["precedences_correct"].astype(bool)
+            ]
+            ax.plot(right[parameter], right["precision"], "o", color="tab:blue", markersize=3)
+        ax.set_title(
+            f"{dataset} (epsilon {epsilon} s; dots: subtasks and precedences right)", fontsize=9
+        )
+        ax.set_xlabel(parameter)
+        ax.set_ylim(0, 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower left")
+    return figure

@@ -1,0 +1,339 @@
+"""The report stage on a small real pipeline: CSV -> extract -> APKM -> constraints.
+
+The keypoint table and the APKM are made with the real stages and writers; the
+constraints and the truth are written by hand, so that every score is known:
+
+* TP: hold cup contains pour milk, approach cup meets lift cup, place cup before retreat;
+* FP: lift cup meets hold cup (the truth has before: also an FN), lift milk before pour
+  milk, approach cup before hold cup (entailed: approach cup meets lift cup before hold
+  cup);
+* FN: lift cup before hold cup, place milk before retreat;
+* ambiguous: approach milk meets lift milk.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import pouring_demo
+
+from pipeline.errors import InputError, UsageError
+from pipeline.io.apkm import write_apkm
+from pipeline.io.constraints import write_constraints
+from pipeline.io.digest import sha256_of
+from pipeline.io.keypoints import read_keypoints
+from pipeline.io.truth import write_truth
+from pipeline.io.writers import write_csv
+from pipeline.model.allen import Relation
+from pipeline.model.apkm import APKM, fit_apkm
+from pipeline.model.constraints import SSTTC, STTC, Dropped, PairDegrees, TaskConstraints
+from pipeline.model.fuzzy import allen_degrees
+from pipeline.model.timebase import NS_PER_S
+from pipeline.model.truth import Ambiguous, Truth, TruthConstraint
+from pipeline.stages.extract import extract
+from pipeline.stages.report import report
+
+S = NS_PER_S
+SUBTASKS = (
+    ("approach cup", "hold cup", "lift cup", "pour milk"),
+    ("approach milk", "lift milk"),
+    ("place cup",),
+    ("place milk",),
+    ("retreat",),
+)
+PRECEDENCES = ((1, 0), (2, 4))
+INFERRED: tuple[tuple[str, Relation, str, float], ...] = (
+    ("hold cup", "contains", "pour milk", 0.95),
+    ("approach cup", "meets", "lift cup", 0.9),
+    ("lift cup", "meets", "hold cup", 0.88),
+    ("approach milk", "meets", "lift milk", 0.87),
+    ("lift milk", "before", "pour milk", 0.8),
+    ("approach cup", "before", "hold cup", 0.75),
+    ("place cup", "before", "retreat", 0.7),
+)
+
+
+@dataclass(frozen=True)
+class Pipeline:
+    keypoints: Path
+    apkm_path: Path
+    apkm: APKM
+    constraints: Path
+    truth: Path
+
+
+def fit(keypoints: Path) -> APKM:
+    table = read_keypoints(keypoints)
+    origin = table.groupby("demo_id")["start_ns"].transform("min")
+    start = (table["start_ns"] - origin).to_numpy(np.int64) / S
+    end = (table["end_ns"] - origin).to_numpy(np.int64) / S
+    return fit_apkm(table["demo_id"].tolist(), table["action"].tolist(), start, end)
+
+
+def constraints_of(apkm: APKM) -> TaskConstraints:
+    return TaskConstraints(
+        actions=apkm.actions,
+        relations=tuple(
+            PairDegrees(a1, a2, allen_degrees(p, 0.1)) for (a1, a2), p in apkm.pairs.items()
+        ),
+        sttcs=tuple(STTC(*c) for c in INFERRED),
+        dropped=(
+            Dropped(
+                STTC("hold cup", "equals", "pour milk", 0.4),
+                (STTC("hold cup", "contains", "pour milk", 0.95),),
+            ),
+        ),
+        subtasks=SUBTASKS,
+        subtask_precedences=PRECEDENCES,
+        ssttcs=(
+            SSTTC("hold cup", "pour milk", "contains", "start-start", -0.5, 0.05, 1.0, 3),
+            SSTTC("hold cup", "pour milk", "contains", "end-end", 0.5, 0.04, 1.0, 3),
+        ),
+        durations={a: asdict(d) for a, d in apkm.durations.items()},
+        parameters={"epsilon": 0.1, "tau": 0.5, "method": "apkm"},
+    )
+
+
+def truth_of(apkm: APKM) -> Truth:
+    sttcs: list[tuple[str, Relation, str]] = [
+        ("hold cup", "contains", "pour milk"),
+        ("approach cup", "meets", "lift cup"),
+        ("lift cup", "before", "hold cup"),
+        ("place cup", "before", "retreat"),
+        ("place milk", "before", "retreat"),
+    ]
+    return Truth(
+        task="pouring",
+        actions=apkm.actions,
+        sttcs=tuple(TruthConstraint(a1, r, a2, "specified") for a1, r, a2 in sttcs),
+        ambiguous=(Ambiguous("approach milk", "meets", "lift milk", 0.9),),
+        subtasks=SUBTASKS,
+        subtask_names=("pour", "reach milk", "put cup", "put milk", "leave"),
+        subtask_precedences=PRECEDENCES,
+    )
+
+
+def digest_of(ref: str, beside: Path) -> str:
+    """The SHA-256 of a recorded input (relative ones beside ``beside``), zeros if missing."""
+    path = beside.parent / ref
+    return sha256_of(path) if path.is_file() else "0" * 64
+
+
+def write_model(path: Path, model: TaskConstraints, apkm_ref: str) -> Path:
+    write_constraints(model, path, {"path": apkm_ref, "sha256": digest_of(apkm_ref, path)})
+    return path
+
+
+@pytest.fixture(scope="module")
+def pipeline(tmp_path_factory: pytest.TempPathFactory) -> Pipeline:
+    root = tmp_path_factory.mktemp("pipeline")
+    (root / "csv").mkdir()
+    observations = [
+        obs
+        for i, demo_id in enumerate(("demo_01", "demo_02", "demo_03"))
+        for obs in pouring_demo(demo_id, 1_700_000_000 * S + i * 20 * S + i * S // 7)
+    ]
+    write_csv(root / "csv" / "labels.csv", observations)
+    keypoints = extract([root / "csv"], root / "keypoints.parquet", show_progress=False).output
+    apkm = fit(keypoints)
+    apkm_path = root / "apkm.json"
+    write_apkm(apkm, apkm_path, {"path": str(keypoints), "sha256": sha256_of(keypoints)})
+    constraints = root / "constraints.json"
+    write_constraints(
+        constraints_of(apkm), constraints, {"path": str(apkm_path), "sha256": sha256_of(apkm_path)}
+    )
+    truth = root / "truth.json"
+    write_truth(truth_of(apkm), truth)
+    return Pipeline(keypoints, apkm_path, apkm, constraints, truth)
+
+
+@pytest.fixture(scope="module")
+def full(pipeline: Pipeline, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The report with a truth, default pairs and timelines."""
+    out = tmp_path_factory.mktemp("report")
+    report(pipeline.constraints, out, pipeline.truth)
+    return out
+
+
+def row(*cells: str) -> str:
+    return "".join(f"<td>{c}</td>" for c in cells)
+
+
+def test_report_is_one_self_contained_html_file(full: Path) -> None:
+    page = (full / "report.html").read_text(encoding="utf-8")
+    assert "http" not in page
+    assert "<script" not in page
+    assert "<link" not in page
+    sources = re.findall(r'src="([^"]*)"', page)
+    assert len(sources) == 6  # graph, four GMM panels, timelines
+    assert all(s.startswith("data:image/png;base64,") for s in sources)
+    assert "url(" not in page
+
+
+def test_report_lists_the_sttcs_with_their_scores(full: Path) -> None:
+    page = (full / "report.html").read_text(encoding="utf-8")
+    verdicts = ["TP", "TP", "FP", "ambiguous", "FP", "entailed FP", "TP"]
+    truths = ["contains", "meets", "before", "meets (ambiguous)", "", "", "before"]
+    for (a1, r, a2, degree), verdict, truth in zip(INFERRED, verdicts, truths, strict=True):
+        cells = f'<td>{a1}</td><td>{r}</td><td>{a2}</td><td class="num">{degree:.3f}</td>'
+        cls = verdict.replace(" ", "-")
+        assert f'<tr class="{cls}">{cells}<td>{verdict}</td><td>{truth}</td></tr>' in page
+    assert row("place milk", "before", "retreat") in page  # a false negative
+    assert "conflicts with" in page
+    assert "hold cup contains pour milk" in page  # the dropped candidate's conflict
+    assert "-0.500 ± 0.050" in page  # an SSTTC
+    assert "precision" in page
+    assert '<td class="num">0.500</td>' in page
+
+
+def test_metrics_json_holds_the_score_and_the_counts(full: Path, pipeline: Pipeline) -> None:
+    metrics = json.loads((full / "metrics.json").read_text(encoding="utf-8"))
+    assert metrics["truth"] == {"path": str(pipeline.truth), "sha256": sha256_of(pipeline.truth)}
+    assert metrics["constraints"]["sha256"] == sha256_of(pipeline.constraints)
+    assert (metrics["tp"], metrics["fp"], metrics["fn"]) == (3, 3, 2)
+    assert metrics["precision"] == pytest.approx(0.5)
+    assert metrics["recall"] == pytest.approx(0.6)
+    assert metrics["entailed_false_positives"] == [
+        {"a1": "approach cup", "relation": "before", "a2": "hold cup"}
+    ]
+    assert metrics["ambiguous"] == [
+        {"a1": "approach milk", "relation": "meets", "a2": "lift milk"}
+    ]
+    assert metrics["correct_scenario"] is True
+    assert metrics["counts"] == {
+        "actions": 9,
+        "sttcs": 7,
+        "dropped": 1,
+        "subtasks": 5,
+        "subtask_precedences": 2,
+        "ssttcs": 2,
+    }
+
+
+def test_report_saves_each_picture_beside_the_html(full: Path) -> None:
+    names = sorted(p.name for p in full.glob("*.png"))
+    assert names == [
+        "gmm_approach_cup__lift_cup.png",
+        "gmm_approach_milk__lift_milk.png",
+        "gmm_hold_cup__pour_milk.png",
+        "gmm_lift_cup__hold_cup.png",
+        "graph.png",
+        "timeline.png",
+    ]
+    assert all(p.read_bytes().startswith(b"\x89PNG") for p in full.glob("*.png"))
+
+
+def test_same_inputs_give_the_same_bytes(full: Path, pipeline: Pipeline, tmp_path: Path) -> None:
+    report(pipeline.constraints, tmp_path, pipeline.truth)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in full.iterdir())
+    for path in full.iterdir():
+        assert (tmp_path / path.name).read_bytes() == path.read_bytes(), path.name
+
+
+def test_without_a_truth_metrics_say_so(pipeline: Pipeline, tmp_path: Path) -> None:
+    result = report(pipeline.constraints, tmp_path, pairs=[("pour milk", "hold cup")], demos=1)
+    assert result.score is None
+    metrics = json.loads(result.metrics.read_text(encoding="utf-8"))
+    assert metrics["truth"] is None
+    assert "precision" not in metrics
+    page = result.html.read_text(encoding="utf-8")
+    assert "Metrics" not in page
+    assert (tmp_path / "gmm_pour_milk__hold_cup.png").is_file()
+    assert "The first 1 demonstrations" in page
+
+
+def test_a_missing_apkm_leaves_its_pictures_out_and_says_so(
+    pipeline: Pipeline, tmp_path: Path
+) -> None:
+    model = constraints_of(pipeline.apkm)
+    constraints = write_model(tmp_path / "constraints.json", model, "nowhere/apkm.json")
+    result = report(constraints, tmp_path / "out", pipeline.truth)
+    assert len(result.notes) == 1
+    assert "'nowhere/apkm.json'" in result.notes[0]
+    page = result.html.read_text(encoding="utf-8")
+    assert "the APKM is not found" in page
+    assert [p.name for p in result.pictures] == ["graph.png"]
+    assert json.loads(result.metrics.read_text(encoding="utf-8"))["tp"] == 3
+
+
+def test_relative_inputs_are_found_beside_the_file_that_records_them(
+    pipeline: Pipeline, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    folder = tmp_path / "build"
+    folder.mkdir()
+    (folder / "keypoints.parquet").write_bytes(pipeline.keypoints.read_bytes())
+    digest = sha256_of(pipeline.keypoints)
+    write_apkm(
+        pipeline.apkm, folder / "apkm.json", {"path": "keypoints.parquet", "sha256": digest}
+    )
+    constraints = write_model(
+        folder / "constraints.json", constraints_of(pipeline.apkm), "apkm.json"
+    )
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    result = report(constraints, tmp_path / "out", pairs=[("hold cup", "pour milk")], demos=2)
+    assert result.notes == ()
+    names = [p.name for p in result.pictures]
+    assert names == ["graph.png", "gmm_hold_cup__pour_milk.png", "timeline.png"]
+
+
+def test_a_changed_apkm_is_noted(pipeline: Pipeline, tmp_path: Path) -> None:
+    constraints = tmp_path / "constraints.json"
+    write_constraints(
+        constraints_of(pipeline.apkm),
+        constraints,
+        {"path": str(pipeline.apkm_path), "sha256": "0" * 64},
+    )
+    result = report(constraints, tmp_path / "out", pairs=[("hold cup", "pour milk")], demos=0)
+    assert len(result.notes) == 1
+    assert "has changed" in result.notes[0]
+
+
+def test_a_corrupted_constraints_file_is_an_input_error(
+    pipeline: Pipeline, tmp_path: Path
+) -> None:
+    broken = tmp_path / "constraints.json"
+    broken.write_bytes(pipeline.constraints.read_bytes()[:200])
+    with pytest.raises(InputError, match=r"constraints\.json: not a JSON file"):
+        report(broken, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(InputError, match="no such file"):
+        report(tmp_path / "missing.json", tmp_path / "out")
+
+
+def test_a_contradictory_truth_is_an_input_error(pipeline: Pipeline, tmp_path: Path) -> None:
+    truth = truth_of(pipeline.apkm)
+    contradiction = TruthConstraint("approach cup", "after", "hold cup", "specified")
+    write_truth(replace(truth, sttcs=(*truth.sttcs, contradiction)), tmp_path / "truth.json")
+    with pytest.raises(InputError, match=r"truth\.json: the truth's STTCs contradict"):
+        report(pipeline.constraints, tmp_path / "out", tmp_path / "truth.json")
+
+
+def test_a_pair_without_an_apkm_is_a_usage_error(pipeline: Pipeline, tmp_path: Path) -> None:
+    with pytest.raises(UsageError, match=r"no APKM of \('hold cup', 'teleport'\)"):
+        report(pipeline.constraints, tmp_path / "out", pairs=[("hold cup", "teleport")])
+    assert not (tmp_path / "out").exists()
+
+
+def test_text_is_escaped_for_html(tmp_path: Path) -> None:
+    model = TaskConstraints(
+        actions=("<b>", "a&b"),
+        relations=(),
+        sttcs=(STTC("<b>", "after", "a&b", 0.8),),
+        dropped=(),
+        subtasks=(("<b>",), ("a&b",)),
+        subtask_precedences=((1, 0),),
+        ssttcs=(),
+        parameters={"epsilon": 0.1, "tau": 0.5, "method": "apkm", "note": "<script>"},
+    )
+    constraints = write_model(tmp_path / "constraints.json", model, "missing.json")
+    page = report(constraints, tmp_path / "out").html.read_text(encoding="utf-8")
+    assert "<b>" not in page
+    assert "<script>" not in page
+    assert row("&lt;b&gt;", "after", "a&amp;b", "0.800") in page.replace(' class="num"', "")
