@@ -49,6 +49,9 @@ def load_keypoints(source: pd.DataFrame | Path | str) -> pd.DataFrame:
     if not isinstance(source, pd.DataFrame):
         return read_keypoints(source)
     frame = source.copy()
+    required = ("demo_id", "hand", "verb", "object", "start_ns", "end_ns")
+    if missing := [name for name in required if name not in frame]:
+        raise InputError(_IN_MEMORY, f"not a keypoint table: no column {', '.join(missing)}")
     if "action" not in frame:
         frame["action"] = [
             f"{v} {o}" if o else v for v, o in zip(frame["verb"], frame["object"], strict=True)
@@ -57,7 +60,9 @@ def load_keypoints(source: pd.DataFrame | Path | str) -> pd.DataFrame:
         frame["source"] = _IN_MEMORY
     frame = frame.sort_values(
         ["demo_id", "hand", "start_ns", "end_ns", "action", "source"], kind="stable"
-    ).reset_index(drop=True)
+    )
+    labels = frame.index  # errors name the caller's rows, not those of the sorted copy
+    frame = frame.reset_index(drop=True)
     if "seq_idx" not in frame:
         frame["seq_idx"] = frame.groupby(["demo_id", "hand"]).cumcount().astype("int32")
     names = keypoint_schema().names
@@ -65,11 +70,11 @@ def load_keypoints(source: pd.DataFrame | Path | str) -> pd.DataFrame:
         frame = pa.Table.from_pandas(
             frame[names], schema=keypoint_schema(), preserve_index=False
         ).to_pandas()
-    except (KeyError, pa.ArrowException) as err:
+    except (KeyError, ValueError, pa.ArrowException) as err:
         raise InputError(_IN_MEMORY, f"not a keypoint table: {err}") from err
     if violations := table_violations(frame):
         row, rule, reason = violations[0]
-        raise InputError(_IN_MEMORY, f"breaks rule {rule}: {reason}", f"row {row}")
+        raise InputError(_IN_MEMORY, f"breaks rule {rule}: {reason}", f"row {labels[row]}")
     return frame
 
 

@@ -59,6 +59,7 @@ __all__ = [
     "pair_degrees",
     "path_consistent",
     "select_component",
+    "subtask_precedences",
     "symbolic_degrees",
 ]
 
@@ -341,15 +342,29 @@ def find_subtasks(
     graph.add_nodes_from(actions)
     graph.add_nodes_from(a for c in sttcs for a in (c.a1, c.a2))
     graph.add_edges_from((c.a1, c.a2) for c in sttcs if c.relation not in _SEPARATING)
-    subtasks = sorted(tuple(sorted(component)) for component in nx.connected_components(graph))
+    subtasks = tuple(sorted(tuple(sorted(c)) for c in nx.connected_components(graph)))
+    return subtasks, subtask_precedences(subtasks, [(c.a1, c.relation, c.a2) for c in sttcs])
+
+
+def subtask_precedences(
+    subtasks: Sequence[Sequence[str]], relations: Iterable[tuple[str, Relation, str]]
+) -> tuple[tuple[int, int], ...]:
+    """Return the subtask precedences that ``relations`` give.
+
+    (i, j), sorted, for every before-relation (or after, read the other way) that leads
+    from an action of ``subtasks[i]`` to one of ``subtasks[j]``, j != i.
+
+    >>> subtask_precedences([("a",), ("b",)], [("a", "after", "b")])
+    ((1, 0),)
+    """
     index = {a: i for i, subtask in enumerate(subtasks) for a in subtask}
-    precedences = set()
-    for c in sttcs:
-        if c.relation in _SEPARATING:
-            first, then = (c.a1, c.a2) if c.relation == "before" else (c.a2, c.a1)
+    found = set()
+    for a1, relation, a2 in relations:
+        if relation in _SEPARATING:
+            first, then = (a1, a2) if relation == "before" else (a2, a1)
             if index[first] != index[then]:
-                precedences.add((index[first], index[then]))
-    return tuple(subtasks), tuple(sorted(precedences))
+                found.add((index[first], index[then]))
+    return tuple(sorted(found))
 
 
 def select_component(m: Mixture, condition: PointRelation, eps: float) -> int | None:

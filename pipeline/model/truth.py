@@ -36,6 +36,7 @@ from pipeline.model.allen import (
     converse,
     point_conditions,
 )
+from pipeline.model.inference import subtask_precedences
 from pipeline.model.planner import Demonstration, Execution, PointIndex, execution_network
 from pipeline.model.stn import TemporalNetwork
 from pipeline.model.taskspec import TaskSpec
@@ -225,13 +226,7 @@ def task_truth(
                 f"before/after: {members[0]!r} is linked to exactly {sorted(joined)}"
             )
             raise SpecError(msg)
-    member_of = {a: i for i, members in enumerate(subtasks) for a in members}
-    precedences = set()
-    for c in sttcs:
-        if c.relation in SEPARATING:
-            first, second = (c.a1, c.a2) if c.relation == "before" else (c.a2, c.a1)
-            if member_of[first] != member_of[second]:
-                precedences.add((member_of[first], member_of[second]))
+    precedences = subtask_precedences(subtasks, [(c.a1, c.relation, c.a2) for c in sttcs])
     return Truth(
         task=spec.name,
         actions=tuple(sorted(spec.action_ids)),
@@ -239,6 +234,6 @@ def task_truth(
         ambiguous=tuple(ambiguous),
         subtasks=subtasks,
         subtask_names=spec.subtasks,
-        subtask_precedences=tuple(sorted(precedences)),
+        subtask_precedences=precedences,
         parameters={"epsilon": epsilon, "threshold": threshold, "samples": len(sample)},
     )

@@ -6,13 +6,13 @@ import contextlib
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, TypeVar
 
 from pipeline.errors import InputError, PipelineError
 from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.io.records import Record
 
-__all__ = ["ReadOptions", "Reader", "Recording", "library_errors"]
+__all__ = ["ReadOptions", "Reader", "Recording", "guarded", "library_errors"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,3 +83,21 @@ def library_errors(path: Path, what: str = "unreadable recording") -> Iterator[N
     except Exception as err:
         reason = str(err) or type(err).__name__
         raise InputError(path, f"{what}: {reason}") from err
+
+
+T = TypeVar("T")
+
+
+def guarded(items: Iterator[T], path: Path) -> Iterator[T]:
+    """Iterate a reading library's iterator, its failures turned into input errors.
+
+    Only the library's ``next`` runs inside :func:`library_errors`; the caller's loop
+    body does not, so a bug of ours is never reported as a bad recording.
+    """
+    while True:
+        with library_errors(path):
+            try:
+                item = next(items)
+            except StopIteration:
+                return
+        yield item

@@ -14,7 +14,7 @@ from mcap.summary import Summary
 
 from pipeline.errors import InputError
 from pipeline.io.messages import observation_from_json
-from pipeline.io.readers.base import ReadOptions, Recording, library_errors
+from pipeline.io.readers.base import ReadOptions, Recording, guarded, library_errors
 from pipeline.io.records import Record, Rejected, Segment
 
 __all__ = ["McapJsonReader"]
@@ -52,11 +52,7 @@ class McapJsonReader:
                         raise InputError(path, msg)
             messages = reader.iter_messages(topics=[options.topic], log_time_order=True)
             read = 0
-            while True:
-                with library_errors(path):
-                    item = next(messages, None)
-                if item is None:
-                    break
+            for item in guarded(messages, path):
                 read += 1
                 _schema, channel, message = item
                 record = f"{channel.topic}@{message.log_time}"

@@ -22,7 +22,7 @@ from pipeline.io.messages import (
     ros1_typestore,
     ros2_typestore,
 )
-from pipeline.io.readers.base import ReadOptions, Recording, library_errors
+from pipeline.io.readers.base import ReadOptions, Recording, guarded, library_errors
 from pipeline.io.records import Record, Rejected, Segment
 from pipeline.model.actions import Observation
 
@@ -59,11 +59,7 @@ class RosReader:
                     raise InputError(path, msg)
             messages = reader.messages(connections=connections)
             read = 0
-            while True:
-                with library_errors(path):
-                    item = next(messages, None)
-                if item is None:
-                    break
+            for item in guarded(messages, path):
                 read += 1
                 conn, log_time, raw = item
                 record = f"{conn.topic}@{log_time}"
