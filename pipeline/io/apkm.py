@@ -11,15 +11,13 @@ import numpy as np
 from pipeline.errors import InputError
 from pipeline.io.jsonartefact import plain, read_json_artefact, write_json_artefact
 from pipeline.model.allen import KEYPOINTS
-from pipeline.model.apkm import APKM, DurationStats, PairModel
+from pipeline.model.apkm import APKM, NS_DECIMALS, DurationStats, PairModel
 from pipeline.model.mixture import Mixture
 
 __all__ = ["APKM_CONTRACT", "InputRef", "read_apkm", "write_apkm"]
 
 APKM_CONTRACT: Final = "apkm.schema.json"
 _TAG: Final = "apkm/1"
-# Samples are differences of nanosecond times: nine decimals keep them exact.
-_DECIMALS: Final = 9
 
 InputRef = dict[str, str]
 """{"path": ..., "sha256": ...} of the artefact an artefact was made from."""
@@ -48,7 +46,7 @@ def write_apkm(apkm: APKM, path: Path, source: InputRef) -> None:
             {
                 "a1": p.a1,
                 "a2": p.a2,
-                "samples": {k: np.round(p.samples[k], _DECIMALS).tolist() for k in KEYPOINTS},
+                "samples": {k: np.round(p.samples[k], NS_DECIMALS).tolist() for k in KEYPOINTS},
                 "gmms": {k: _gmm(p.mixtures[k]) for k in KEYPOINTS},
             }
             for _, p in sorted(apkm.pairs.items())

@@ -46,7 +46,8 @@ def read_json_artefact(path: Path, contract: str, tag: str) -> dict[str, Any]:
     except OSError as err:
         raise InputError(path, f"cannot read: {err.strerror or err}") from err
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise InputError(path, f"not a JSON file: {err}") from err
+        kind = tag.split("/", 1)[0]
+        raise InputError(path, f"not a JSON file ({kind}.json expected): {err}") from err
     found = doc.get("schema") if isinstance(doc, dict) else None
     if found != tag:
         kind = tag.split("/", maxsplit=1)[0]

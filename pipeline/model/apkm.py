@@ -24,6 +24,8 @@ from numpy.typing import NDArray
 from pipeline.model.allen import KEYPOINTS, Keypoints, mirror
 from pipeline.model.mixture import Mixture, MixtureConfig, fit_mixture
 
+NS_DECIMALS = 9  # decimals of a second in a nanosecond
+
 __all__ = [
     "APKM",
     "DurationStats",
@@ -135,6 +137,9 @@ def keypoint_differences(
             s1, e1 = start[j][:, None], end[j][:, None]
             s2, e2 = start[k][None, :], end[k][None, :]
             diffs = {"ss": s1 - s2, "se": s1 - e2, "es": e1 - s2, "ee": e1 - e2}
+            # Labels are nanosecond times: a difference holds no more digits than that,
+            # and rounding to them keeps 1.1 - 1.0 at 0.1 s, in memory as in apkm.json.
+            diffs = {key: np.round(value, NS_DECIMALS) for key, value in diffs.items()}
             sets = parts.setdefault((a1, a2), {key: [] for key in KEYPOINTS})
             for key in KEYPOINTS:
                 sets[key].append(diffs[key].ravel())

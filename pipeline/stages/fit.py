@@ -6,7 +6,7 @@ both the stage and the Python API (:func:`pipeline.learn`) use.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
@@ -75,16 +75,27 @@ def fit_table(
     table: pd.DataFrame,
     options: FitOptions | None = None,
     on_pair: Callable[[], None] | None = None,
+    source: Path | str = "<DataFrame>",
 ) -> APKM:
     """Fit the APKM of a keypoint table (columns of ``schemas/keypoints.schema.json``).
 
     Times are taken from each demonstration's first start, in integer nanoseconds,
     before they become float seconds: epoch nanoseconds do not fit a float exactly.
+
+    Raises:
+        InputError: Fewer than two actions are left to pair (naming ``source``).
     """
     options = options or FitOptions()
     _check(options)
     ignored = set(options.ignore)
     kept = table[~(table["verb"].isin(ignored) | table["action"].isin(ignored))]
+    actions = kept["action"].nunique()
+    if actions < 2:  # noqa: PLR2004 - a pair needs two actions
+        msg = (
+            f"{actions} action(s) left after ignoring {', '.join(options.ignore) or 'none'}; "
+            "the APKM needs at least two"
+        )
+        raise InputError(source, msg)
     origin = kept.groupby("demo_id")["start_ns"].transform("min")
     start = ((kept["start_ns"] - origin).to_numpy(np.int64) / NS_PER_S).astype(np.float64)
     end = ((kept["end_ns"] - origin).to_numpy(np.int64) / NS_PER_S).astype(np.float64)
@@ -123,17 +134,11 @@ def fit(
     keypoints, output = Path(keypoints), Path(output)
     table = read_keypoints(keypoints)
     ignored = set(options.ignore)
-    actions: Sequence[str] = sorted(
-        set(table.loc[~(table["verb"].isin(ignored) | table["action"].isin(ignored)), "action"])
+    actions = set(
+        table.loc[~(table["verb"].isin(ignored) | table["action"].isin(ignored)), "action"]
     )
-    if len(actions) < 2:  # noqa: PLR2004 - a pair needs two actions
-        msg = (
-            f"{len(actions)} action(s) left after ignoring {', '.join(options.ignore) or 'none'}; "
-            "the APKM needs at least two"
-        )
-        raise InputError(keypoints, msg)
     with progress_bar() as progress:
         task = progress.add_task("fit", total=pair_count(actions), visible=show_progress)
-        apkm = fit_table(table, options, on_pair=lambda: progress.advance(task))
+        apkm = fit_table(table, options, on_pair=lambda: progress.advance(task), source=keypoints)
     write_apkm(apkm, output, {"path": str(keypoints), "sha256": sha256_of(keypoints)})
     return FitResult(output, len(apkm.actions), len(apkm.pairs), int(table["demo_id"].nunique()))
