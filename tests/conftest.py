@@ -119,6 +119,17 @@ def kit_demo() -> list[Observation]:
     ]
 
 
+def error_line(result: Result) -> str:
+    """Return the one ``error:`` line of a run that failed with exit status 2."""
+    assert result.exit_code == 2, result.output
+    assert result.stdout == ""
+    assert "Traceback" not in result.stderr
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("error: ")
+    return lines[0]
+
+
 @pytest.fixture
 def cli() -> Callable[..., Result]:
     """Run ``ttm-pipe`` in-process; stdout and stderr are kept apart."""

@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import pytest
-from conftest import FORMATS, S
+from conftest import FORMATS, S, error_line
 from mcap.reader import make_reader
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
@@ -46,17 +46,6 @@ PREVIOUS = b"the keypoint table of an earlier run\n"
 
 
 # --- helpers -----------------------------------------------------------------------------
-
-
-def error_line(result: Result) -> str:
-    """Return the one ``error:`` line of a failed run with an input error."""
-    assert result.exit_code == 2, result.output
-    assert result.stdout == ""
-    assert "Traceback" not in result.stderr
-    lines = result.stderr.splitlines()
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error: ")
-    return lines[0]
 
 
 def fails_cleanly(cli: Cli, tmp_path: Path, *args: str | Path) -> str:

@@ -23,7 +23,7 @@ from typing import Any
 
 import pandas as pd
 import pytest
-from conftest import S
+from conftest import S, error_line
 from jsonschema import Draft202012Validator
 from typer.testing import Result
 
@@ -138,17 +138,6 @@ def ok(result: Result) -> Result:
     assert result.stdout == ""
     assert "error" not in result.stderr
     return result
-
-
-def error_line(result: Result) -> str:
-    """Return the one ``error:`` line of a run that failed with exit status 2."""
-    assert result.exit_code == 2, result.output
-    assert result.stdout == ""
-    assert "Traceback" not in result.stderr
-    lines = result.stderr.splitlines()
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error: ")
-    return lines[0]
 
 
 def fails_cleanly(cli: Cli, out: Path, *args: str | Path, previous: Path | None = None) -> str:

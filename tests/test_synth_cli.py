@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from conftest import error_line
 from jsonschema import Draft202012Validator
 from typer.testing import Result
 
@@ -37,17 +38,6 @@ def small_truth(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(
         cli_module, "SynthOptions", functools.partial(SynthOptions, truth_samples=20)
     )
-
-
-def error_line(result: Result) -> str:
-    """Return the one ``error:`` line of a run that failed with an input error."""
-    assert result.exit_code == 2, result.output
-    assert result.stdout == ""
-    assert "Traceback" not in result.stderr
-    lines = result.stderr.splitlines()
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error: ")
-    return lines[0]
 
 
 def synthesised(n: int, seed: int, *, at_epoch: bool, path: Path = POURING) -> list[Row]:

@@ -1,0 +1,226 @@
+"""The batched GMM fitter against scikit-learn (fit_mixture) and closed forms."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from pipeline.io.keypoints import read_keypoints
+from pipeline.model.allen import KEYPOINTS
+from pipeline.model.apkm import keypoint_differences
+from pipeline.model.batched_mixture import fit_mixture_batched, fit_mixtures
+from pipeline.model.fuzzy import point_degrees
+from pipeline.model.mixture import Mixture, MixtureConfig, bic, fit_mixture
+from pipeline.model.timebase import NS_PER_S
+from pipeline.stages.extract import extract
+from pipeline.stages.fit import DEFAULT_IGNORE
+
+SAMPLE_LOGS = Path(__file__).parents[2] / "sample_logs"
+BENCHMARKS = ("pouring", "muesli", "motor_disassembly")
+DEMO_COUNTS = (1, 2, 5, 20, 60)
+SETS_PER_DRAW = 16  # of each benchmark at each demonstration count
+FRAME = 1 / 30
+
+Samples = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Compared:
+    """Each corpus set fitted by both fitters."""
+
+    sets: list[Samples]
+    reference: list[Mixture]
+    batched: list[Mixture]
+
+
+def benchmark_sets(keypoints: Path, rng: np.random.Generator) -> list[Samples]:
+    """Keypoint differences of random draws of 1, 2, 5, 20, 60 demonstrations."""
+    table = read_keypoints(keypoints)
+    table = table[~(table["verb"].isin(DEFAULT_IGNORE) | table["action"].isin(DEFAULT_IGNORE))]
+    origin = table.groupby("demo_id")["start_ns"].transform("min")
+    start = (table["start_ns"] - origin).to_numpy(np.int64) / NS_PER_S
+    end = (table["end_ns"] - origin).to_numpy(np.int64) / NS_PER_S
+    demo = table["demo_id"].astype(str).to_numpy()
+    action = table["action"].astype(str).to_numpy()
+    demos = sorted(set(demo))
+    sets = []
+    for count in DEMO_COUNTS:
+        drawn = rng.choice(demos, min(count, len(demos)), replace=False)
+        keep = np.isin(demo, drawn)
+        differences = keypoint_differences(
+            list(demo[keep]), list(action[keep]), start[keep], end[keep]
+        )
+        every = [s[k] for s in differences.values() for k in KEYPOINTS]
+        sets.extend(every[i] for i in rng.choice(len(every), SETS_PER_DRAW, replace=False))
+    return sets
+
+
+def random_sets(rng: np.random.Generator, count: int) -> list[Samples]:
+    """Seeded multimodal sets: 1..5 components of mixed widths, half on a frame grid."""
+    sets = []
+    for i in range(count):
+        k = int(rng.integers(1, 6))
+        n = int(rng.choice([3, 8, 20, 60, 150]))
+        means = rng.uniform(-15.0, 15.0, k)
+        stds = rng.choice([0.01, 0.05, 0.3, 1.5], k)
+        which = rng.choice(k, n, p=rng.dirichlet(np.ones(k)))
+        x = rng.normal(means[which], stds[which])
+        sets.append(np.round(x / FRAME) * FRAME if i % 2 else x)
+    return sets
+
+
+EDGE_CASES: list[Samples] = [
+    np.array([1.5]),
+    np.array([-0.4, -0.4]),
+    np.full(12, 2.0),
+    np.array([0.0, 1.0]),
+    np.repeat(np.array([-1, 0, 1, 30, 31]) * FRAME, [20, 30, 15, 5, 10]),
+    np.round(np.random.default_rng(3).normal(0.0, 0.02, 80) / FRAME) * FRAME,
+]
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory: pytest.TempPathFactory) -> Compared:
+    root = tmp_path_factory.mktemp("benchmarks")
+    rng = np.random.default_rng(20240517)
+    sets: list[Samples] = []
+    for name in BENCHMARKS:
+        keypoints = root / f"{name}.parquet"
+        extract([SAMPLE_LOGS / name / "mcap"], keypoints, show_progress=False)
+        sets.extend(benchmark_sets(keypoints, rng))
+    sets.extend(random_sets(rng, 60))
+    sets.extend(EDGE_CASES)
+    config = MixtureConfig()
+    return Compared(sets, [fit_mixture(x, config) for x in sets], fit_mixtures(sets, config))
+
+
+def test_corpus_spans_small_large_tied_and_single_valued_sets(compared: Compared) -> None:
+    sizes = np.array([len(x) for x in compared.sets])
+    distinct = np.array([len(np.unique(x)) for x in compared.sets])
+    assert len(compared.sets) >= 300
+    assert sizes.min() == 1
+    assert sizes.max() >= 200
+    assert np.sum(distinct == 1) >= 3
+    assert np.sum(distinct < sizes / 2) >= 10  # heavily tied
+
+
+def test_batched_bic_is_no_worse_than_sklearn_on_95_percent_and_on_average(
+    compared: Compared,
+) -> None:
+    ours = np.array([bic(x, m) for x, m in zip(compared.sets, compared.batched, strict=True)])
+    theirs = np.array([bic(x, m) for x, m in zip(compared.sets, compared.reference, strict=True)])
+    no_worse = ours <= theirs + 1e-6 * np.abs(theirs)
+    assert no_worse.mean() >= 0.95
+    assert np.mean(ours - theirs) <= 0.0
+
+
+def test_point_degrees_of_both_fitters_differ_by_under_002_on_99_percent(
+    compared: Compared,
+) -> None:
+    def gap(a: Mixture, b: Mixture) -> float:
+        da, db = point_degrees(a, 0.1), point_degrees(b, 0.1)
+        return max(abs(da[r] - db[r]) for r in da)
+
+    gaps = np.array(
+        [gap(a, b) for a, b in zip(compared.batched, compared.reference, strict=True)]
+    )
+    assert np.mean(gaps < 0.02) >= 0.99
+
+
+def test_every_fit_is_a_valid_sorted_mixture_with_its_bic_sweep(compared: Compared) -> None:
+    config = MixtureConfig()
+    for x, m in zip(compared.sets, compared.batched, strict=True):
+        tried = min(config.max_components, len(np.unique(x)))
+        assert m.n == len(x)
+        assert len(m.bic) == tried
+        assert 1 <= m.components <= tried
+        assert m.weights.shape == m.means.shape == m.stds.shape == (m.components,)
+        assert math.isclose(float(m.weights.sum()), 1.0, rel_tol=1e-12)
+        assert np.all(m.weights > 0)
+        assert np.all(m.stds >= config.min_std * (1 - 1e-12))
+        assert np.all(np.diff(m.means) >= 0)
+        # The chosen model's BIC is mixture.bic's, and the least of the sweep.
+        assert m.bic[m.components - 1] == bic(x, m)
+        assert min(m.bic) == pytest.approx(m.bic[m.components - 1], rel=1e-9)
+
+
+def test_one_distinct_value_gives_one_floor_wide_component_there() -> None:
+    config = MixtureConfig(min_std=0.02)
+    for x in (np.array([3.25]), np.array([-0.4, -0.4]), np.full(7, 1.0)):
+        m = fit_mixture_batched(x, config)
+        reference = fit_mixture(x, config)
+        assert m.weights.tolist() == [1.0]
+        assert m.means.tolist() == [x[0]]
+        assert m.stds.tolist() == [0.02]
+        assert m.n == len(x)
+        assert m.bic == reference.bic == (bic(x, m),)
+
+
+def test_two_well_separated_clusters_give_two_components_at_their_means() -> None:
+    rng = np.random.default_rng(11)
+    x = np.concatenate([rng.normal(-4.0, 0.1, 60), rng.normal(2.5, 0.2, 40)])
+    m = fit_mixture_batched(x)
+    assert m.components == 2
+    assert m.means == pytest.approx([x[:60].mean(), x[60:].mean()], abs=1e-6)
+    assert m.weights == pytest.approx([0.6, 0.4], abs=1e-6)
+    assert m.converged
+
+
+def test_one_component_bic_is_the_closed_form_gaussian_with_the_floor() -> None:
+    x = np.array([0.1, 0.3, 0.35, 0.8, 1.4])
+    config = MixtureConfig(min_std=0.05)
+    variance = float(np.var(x)) + 0.05**2
+    log_l = float(np.sum(-0.5 * (x - x.mean()) ** 2 / variance - 0.5 * np.log(2 * np.pi * variance)))
+    m = fit_mixture_batched(x, config)
+    assert m.bic[0] == pytest.approx(-2 * log_l + 2 * math.log(5), rel=1e-12)
+
+
+def test_separated_tie_groups_give_floor_wide_components_at_the_tied_values() -> None:
+    x = np.repeat(np.array([0.0, 5.0, 10.0]), [4, 2, 6])
+    m = fit_mixture_batched(x, MixtureConfig(min_std=0.02))
+    assert m.components == 3
+    assert m.means == pytest.approx([0.0, 5.0, 10.0], abs=1e-12)
+    assert m.stds == pytest.approx([0.02] * 3, rel=1e-9)
+    assert m.weights == pytest.approx([4 / 12, 2 / 12, 6 / 12], rel=1e-9)
+
+
+def test_fits_are_deterministic(compared: Compared) -> None:
+    again = fit_mixtures(compared.sets)
+    for a, b in zip(again, compared.batched, strict=True):
+        assert a.weights.tolist() == b.weights.tolist()
+        assert a.means.tolist() == b.means.tolist()
+        assert a.stds.tolist() == b.stds.tolist()
+        assert a.bic == b.bic
+        assert a.converged == b.converged
+
+
+def test_the_sweep_stops_at_max_components() -> None:
+    x = np.arange(30, dtype=np.float64)
+    assert len(fit_mixture_batched(x, MixtureConfig(max_components=3)).bic) == 3
+    assert len(fit_mixture_batched(x[:4]).bic) == 4
+
+
+def test_em_stopped_by_max_iter_is_reported_unconverged() -> None:
+    rng = np.random.default_rng(5)
+    x = np.concatenate([rng.normal(0.0, 1.0, 50), rng.normal(3.0, 1.0, 50)])
+    assert not fit_mixture_batched(x, MixtureConfig(max_iter=1)).converged
+    assert fit_mixture_batched(x, MixtureConfig(max_iter=200)).converged
+
+
+def test_empty_sets_are_rejected() -> None:
+    with pytest.raises(ValueError, match="at least one sample"):
+        fit_mixtures([np.array([1.0]), np.array([])])
+
+
+def test_non_finite_samples_are_rejected() -> None:
+    with pytest.raises(ValueError, match="all finite"):
+        fit_mixture_batched(np.array([0.0, np.nan]))
+
+
+def test_no_sets_give_no_mixtures() -> None:
+    assert fit_mixtures([]) == []
