@@ -22,7 +22,7 @@ from pipeline.model.constraints import Method
 from pipeline.model.inference import DEFAULT_TAU
 from pipeline.model.mixture import DEFAULT_MIN_STD
 from pipeline.stages.extract import ExtractOptions, extract
-from pipeline.stages.fit import DEFAULT_IGNORE, FitOptions, fit
+from pipeline.stages.fit import DEFAULT_IGNORE, FitOptions, Fitter, fit
 from pipeline.stages.infer import DEFAULT_EPSILON, InferOptions, infer
 from pipeline.stages.progress import stderr
 from pipeline.stages.report import report
@@ -153,10 +153,15 @@ def fit_command(
         float, typer.Option(help="Variance floor of the GMMs as a std, seconds.")
     ] = DEFAULT_MIN_STD,
     seed: Annotated[int, typer.Option(help="Seed of the GMM initialisation.")] = 0,
+    fitter: Annotated[
+        Fitter,
+        typer.Option(help="sklearn: the reference; batched: numpy EM over all sets at once."),
+    ] = "sklearn",
 ) -> None:
     """Fit the Action Pair Keypoint Model: a GMM per keypoint difference of every pair."""
     labels = tuple(x.strip() for x in ignore.split(",") if x.strip())
-    result = fit(keypoints, output, FitOptions(ignore=labels, min_std=min_std, seed=seed))
+    options = FitOptions(ignore=labels, min_std=min_std, seed=seed, fitter=fitter)
+    result = fit(keypoints, output, options)
     _say(
         f"fit: {_count(result.pairs, 'action pair')} of {_count(result.actions, 'action')} "
         f"from {_count(result.demos, 'demonstration')} -> {result.output}"

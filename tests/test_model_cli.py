@@ -273,6 +273,27 @@ def test_fit_twice_gives_identical_bytes(cli: Cli, built: Built, tmp_path: Path)
     assert first.read_bytes() == built.apkm.read_bytes()
 
 
+def test_fit_with_the_batched_fitter_records_it_and_infers_the_same_sttcs(
+    cli: Cli, built: Built, tmp_path: Path
+) -> None:
+    apkm = tmp_path / "apkm.json"
+    ok(cli("fit", built.keypoints, "-o", apkm, "--fitter", "batched"))
+    assert valid(apkm, "apkm.schema.json")["parameters"]["fitter"] == "batched"
+    ok(cli("infer", apkm, "-o", tmp_path / "batched.json"))
+    ok(cli("infer", built.apkm, "-o", tmp_path / "sklearn.json"))
+    batched = json.loads((tmp_path / "batched.json").read_text())["sttcs"]
+    reference = json.loads((tmp_path / "sklearn.json").read_text())["sttcs"]
+    assert [(c["a1"], c["relation"], c["a2"]) for c in batched] == [
+        (c["a1"], c["relation"], c["a2"]) for c in reference
+    ]
+
+
+def test_fit_rejects_an_unknown_fitter(cli: Cli, built: Built, tmp_path: Path) -> None:
+    result = cli("fit", built.keypoints, "-o", tmp_path / "apkm.json", "--fitter", "magic")
+    assert result.exit_code == 2
+    assert not (tmp_path / "apkm.json").exists()
+
+
 # --- infer -------------------------------------------------------------------------------
 
 

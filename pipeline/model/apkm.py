@@ -22,9 +22,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.model.allen import KEYPOINTS, Keypoints, mirror
-from pipeline.model.mixture import Mixture, MixtureConfig, fit_mixture
+from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig, fit_each
 
 NS_DECIMALS = 9  # decimals of a second in a nanosecond
+_PAIRS_PER_BATCH = 64  # pairs per fitter call: large enough to batch, small for progress
 
 __all__ = [
     "APKM",
@@ -163,21 +164,27 @@ def fit_apkm(  # noqa: PLR0913 - the four parallel columns of the observations
     end: NDArray[np.float64],
     *,
     config: MixtureConfig | None = None,
-    fitter: Callable[[NDArray[np.float64], MixtureConfig], Mixture] = fit_mixture,
+    fitter: BatchFitter = fit_each,
     on_pair: Callable[[], None] | None = None,
 ) -> APKM:
     """Fit the APKM of a set of observations (arrays as in :func:`keypoint_differences`).
 
-    ``on_pair`` is called after each pair is fitted (for progress displays).
+    ``fitter`` fits a batch of sample sets at once: scikit-learn one set after the other
+    (:func:`~pipeline.model.mixture.fit_each`, the reference) or the batched EM of
+    :mod:`pipeline.model.batched_mixture`. Pairs go to it in chunks, so that a batched
+    fitter gains while ``on_pair`` (called after each pair) still shows progress.
     """
     config = config or MixtureConfig()
-    differences = keypoint_differences(demo, action, start, end)
+    differences = list(keypoint_differences(demo, action, start, end).items())
     pairs = {}
-    for (a1, a2), samples in differences.items():
-        mixtures = {key: fitter(samples[key], config) for key in KEYPOINTS}
-        pairs[(a1, a2)] = PairModel(a1, a2, samples, mixtures)
-        if on_pair is not None:
-            on_pair()
+    for first in range(0, len(differences), _PAIRS_PER_BATCH):
+        chunk = differences[first : first + _PAIRS_PER_BATCH]
+        fitted = fitter([samples[key] for _, samples in chunk for key in KEYPOINTS], config)
+        for i, ((a1, a2), samples) in enumerate(chunk):
+            mixtures = dict(zip(KEYPOINTS, fitted[4 * i : 4 * i + 4], strict=True))
+            pairs[(a1, a2)] = PairModel(a1, a2, samples, mixtures)
+            if on_pair is not None:
+                on_pair()
     durations = {}
     actions = np.asarray(action)
     length = np.asarray(end, dtype=np.float64) - np.asarray(start, dtype=np.float64)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Final
 
@@ -27,7 +28,15 @@ from numpy.typing import NDArray
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 
-__all__ = ["DEFAULT_MIN_STD", "Mixture", "MixtureConfig", "bic", "fit_mixture"]
+__all__ = [
+    "DEFAULT_MIN_STD",
+    "BatchFitter",
+    "Mixture",
+    "MixtureConfig",
+    "bic",
+    "fit_each",
+    "fit_mixture",
+]
 
 # Labels on 30 fps frames carry a rounding error uniform over one frame, of std
 # (1/30) / sqrt(12) s; a difference of two such keypoints has std (1/30) / sqrt(6)
@@ -147,3 +156,12 @@ def fit_mixture(samples: NDArray[np.float64], config: MixtureConfig | None = Non
             best = candidate
     assert best is not None  # noqa: S101 - the loop runs at least once (distinct >= 2)
     return Mixture(best.weights, best.means, best.stds, x.size, tuple(scores), best.converged)
+
+
+BatchFitter = Callable[[Sequence[NDArray[np.float64]], MixtureConfig], list[Mixture]]
+"""Fits many sample sets at once: (sets, config) -> one Mixture per set, in order."""
+
+
+def fit_each(sets: Sequence[NDArray[np.float64]], config: MixtureConfig) -> list[Mixture]:
+    """Fit every set with :func:`fit_mixture`, one after the other (the reference)."""
+    return [fit_mixture(samples, config) for samples in sets]

@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
+from typing import Final, Literal
 
 import numpy as np
 import pandas as pd
@@ -19,13 +19,16 @@ from pipeline.io.apkm import write_apkm
 from pipeline.io.digest import sha256_of
 from pipeline.io.keypoints import read_keypoints
 from pipeline.model.apkm import APKM, fit_apkm, pair_count
-from pipeline.model.mixture import DEFAULT_MIN_STD, MixtureConfig
+from pipeline.model.batched_mixture import fit_mixtures
+from pipeline.model.mixture import DEFAULT_MIN_STD, BatchFitter, MixtureConfig, fit_each
 from pipeline.model.timebase import NS_PER_S
 from pipeline.stages.progress import progress_bar
 
-__all__ = ["DEFAULT_IGNORE", "FitOptions", "FitResult", "fit", "fit_table"]
+__all__ = ["DEFAULT_IGNORE", "FITTERS", "FitOptions", "FitResult", "Fitter", "fit", "fit_table"]
 
 DEFAULT_IGNORE: Final = ("idle", "unknown")
+Fitter = Literal["sklearn", "batched"]
+FITTERS: Final[dict[str, BatchFitter]] = {"sklearn": fit_each, "batched": fit_mixtures}
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,13 +40,16 @@ class FitOptions:
             id is listed.
         min_std: Variance floor of the GMMs as a standard deviation, seconds.
         max_components: Largest number of GMM components tried.
-        seed: Seed of the GMM initialisation.
+        seed: Seed of the GMM initialisation (scikit-learn's k-means).
+        fitter: ``sklearn`` (the reference) or ``batched`` (numpy EM over all sets at
+            once, :mod:`pipeline.model.batched_mixture`).
     """
 
     ignore: tuple[str, ...] = DEFAULT_IGNORE
     min_std: float = DEFAULT_MIN_STD
     max_components: int = 10
     seed: int = 0
+    fitter: Fitter = "sklearn"
 
     def mixture_config(self) -> MixtureConfig:
         """The GMM parameters these options give."""
@@ -65,6 +71,9 @@ class FitResult:
 def _check(options: FitOptions) -> None:
     if not options.min_std > 0:
         msg = f"--min-std must be positive, got {options.min_std}"
+        raise UsageError(msg)
+    if options.fitter not in FITTERS:
+        msg = f"--fitter must be one of {', '.join(FITTERS)}, got {options.fitter!r}"
         raise UsageError(msg)
     if options.max_components < 1:
         msg = f"the number of GMM components must be at least 1, got {options.max_components}"
@@ -105,12 +114,13 @@ def fit_table(
         start,
         end,
         config=options.mixture_config(),
+        fitter=FITTERS[options.fitter],
         on_pair=on_pair,
     )
     parameters = {
         "mixture": options.mixture_config(),
         "ignore": list(options.ignore),
-        "fitter": "sklearn",
+        "fitter": options.fitter,
     }
     return APKM(apkm.actions, apkm.pairs, apkm.durations, parameters)
 

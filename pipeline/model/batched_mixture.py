@@ -1,0 +1,599 @@
+"""Many 1-D Gaussian mixtures at once: batched EM for the APKM's BIC sweeps.
+
+The APKM (:mod:`pipeline.model.apkm`) has four sample sets per action pair, and each set
+gets a mixture for every N = 1 .. min(10, distinct values), of which the one of least
+BIC = -2 ln L + (3N - 1) ln n is kept (:mod:`pipeline.model.mixture`; the paper's
+"Aggregating Demonstration Data"). Fitting them one at a time with scikit-learn spends
+nearly all its time in per-call overhead; here every set and every N of its sweep goes
+through one numpy EM, vectorised over models x components x samples, with the
+reference's semantics:
+
+- **Variance floor.** Every variance is the weighted variance plus ``min_std**2``, at
+  the start and in every M-step, as sklearn's ``reg_covar`` does, so the BICs of the two
+  fitters compare like for like. Without a floor the likelihood of a component
+  shrinking onto one sample grows without bound and BIC would reward it.
+- **Convergence.** EM stops when the mean log-likelihood per sample changes by less
+  than ``tol`` from one iteration to the next, or after ``max_iter`` iterations (then
+  ``converged`` is false). As in sklearn, the parameters returned are those of the
+  M-step that follows the last E-step.
+- **Deterministic starts.** sklearn starts EM from a seeded k-means (k-means++, then
+  Lloyd's iterations). In one dimension the clusters of an optimal partition are runs of
+  the sorted values, and the best partition into runs can be found by dynamic
+  programming (:func:`_dp_partitions`; exactly up to 64 distinct values, over 64
+  equal-count runs of them beyond), so no seed is needed. Two starts come from it:
+  the k-means partition, polished by Lloyd's iterations (:func:`_lloyd`), which is where
+  sklearn's k-means mostly ends too, so that the two fitters agree on most sets; and the
+  partition of best classification likelihood, which, unlike k-means, weighs a tight
+  cluster against a wide one as a mixture does and finds the better optimum on most of
+  the others. Both run :data:`_RACE` EM iteration (one start where they coincide),
+  then the one of higher log-likelihood goes on alone: the race costs one E-step, and
+  on the bundled benchmarks its leader is the start that would end higher in 93% of
+  the fits where the two differ.
+
+Labels sit on a frame grid, so ties are frequent: a set is reduced to its distinct
+values and their counts, and every sum over samples is a count-weighted sum over
+distinct values. Each set is centred on its mean (a translation changes no likelihood),
+which keeps the moment formulas below well conditioned; sets with similar numbers of
+distinct values are fitted together, padded to a common length with zero counts.
+
+Fits are deterministic, but a set's result can differ in the last bits from the one it
+gets in another batch (the padding changes the order of floating-point sums).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pipeline.model.mixture import Mixture, MixtureConfig, bic
+
+__all__ = ["fit_mixture_batched", "fit_mixtures"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+BoolArray = NDArray[np.bool_]
+Params = tuple[FloatArray, FloatArray, FloatArray]
+"""Weights, means (s, centred) and variances (s^2) of M models, each (M, k)."""
+
+_HALF_LOG_2PI: Final = 0.5 * math.log(2.0 * math.pi)
+# Sizes of the batches (in array cells), chosen for the 2 MB caches of common CPUs:
+# numpy's passes over arrays that stay in cache are several times faster.
+_GROUP_CELLS: Final = 1 << 14  # sets x distinct values of one group
+_DP_CELLS: Final = 1 << 16  # of one chunk of the dynamic programme's table
+_EM_CELLS: Final = 1 << 17  # models x components x values of one EM batch
+# The dynamic programme runs over at most this many runs of a set's values ("atoms",
+# each a distinct value for smaller sets): its table grows with the square. Lloyd's
+# iterations then polish the k-means partition at full resolution.
+_MAX_ATOMS: Final = 64
+_LLOYD_ITER: Final = 100
+# EM iterations after which only the leading start of a fit goes on (the first E-step
+# compares the starts themselves).
+_RACE: Final = 1
+# sklearn adds 10 machine epsilons to every component's responsibility sum, so that a
+# component that lost all its samples keeps a finite mean; so do we.
+_TINY: Final = 10.0 * float(np.finfo(np.float64).eps)
+# Log densities are clipped here before exponentiating: e^-600 = 2.6e-261 is a normal
+# double, and so are its products with the data, whereas numpy's exp is tens of times
+# slower where its result underflows. A sample whose summed density is below
+# _UNDERFLOW = e^-550 is redone in log space; beside a term above that, a clipped one
+# weighs less than e^-50.
+_LOG_FLOOR: Final = -600.0
+_UNDERFLOW: Final = math.exp(-550.0)
+
+
+@dataclass(frozen=True, slots=True)
+class _Group:
+    """Sets of similar size, reduced to distinct values and padded to a common length L.
+
+    Attributes:
+        index: (S,) position of each set in the caller's sequence.
+        values: (S, L) distinct values minus the set's mean (s), ascending; 0 on padding.
+        counts: (S, L) multiplicity of each value; 0 on padding.
+        distinct: (S,) number of distinct values L_s <= L, ascending.
+        n: (S,) number of samples.
+        shift: (S,) the mean subtracted (s).
+        prefix: (S, L + 1) each, prefix sums of counts, counts x and counts x**2 from 0.
+        powers: (S, 3, L) x**2, x and 1.
+    """
+
+    index: IntArray
+    values: FloatArray
+    counts: FloatArray
+    distinct: IntArray
+    n: FloatArray
+    shift: FloatArray
+    prefix: tuple[FloatArray, FloatArray, FloatArray]
+    powers: FloatArray
+
+    @classmethod
+    def of(cls, index: IntArray, values: FloatArray, counts: FloatArray) -> _Group:
+        """The group of ``values`` with ``counts`` (each (S, L), not centred yet)."""
+        n = counts.sum(axis=1)
+        shift = np.einsum("sl,sl->s", values, counts) / n
+        x = np.where(counts > 0, values - shift[:, None], 0.0)
+        pad = ((0, 0), (1, 0))
+        prefix = (
+            np.pad(np.cumsum(counts, axis=1), pad),
+            np.pad(np.cumsum(counts * x, axis=1), pad),
+            np.pad(np.cumsum(counts * x * x, axis=1), pad),
+        )
+        distinct = np.count_nonzero(counts, axis=1).astype(np.intp)
+        powers = np.stack([x * x, x, np.ones_like(x)], axis=1)
+        return cls(index, x, counts, distinct, n, shift, prefix, powers)
+
+    def rows(self, which: IntArray | BoolArray) -> _Group:
+        """The sets ``which`` selects."""
+        p0, p1, p2 = self.prefix
+        return _Group(
+            self.index[which],
+            self.values[which],
+            self.counts[which],
+            self.distinct[which],
+            self.n[which],
+            self.shift[which],
+            (p0[which], p1[which], p2[which]),
+            self.powers[which],
+        )
+
+
+def _groups(reduced: Sequence[tuple[int, FloatArray, FloatArray]]) -> list[_Group]:
+    """Group (index, distinct values, counts) by size; pad and centre each group."""
+    ordered = sorted(reduced, key=lambda r: (len(r[1]), r[0]))
+    groups: list[_Group] = []
+    first = 0
+    while first < len(ordered):
+        last = first + 1
+        while last < len(ordered) and (last + 1 - first) * len(ordered[last][1]) <= _GROUP_CELLS:
+            last += 1
+        chunk = ordered[first:last]
+        values = np.zeros((len(chunk), len(chunk[-1][1])))
+        counts = np.zeros_like(values)
+        for row, (_, v, c) in enumerate(chunk):
+            values[row, : len(v)] = v
+            counts[row, : len(c)] = c
+        groups.append(_Group.of(np.array([r[0] for r in chunk], dtype=np.intp), values, counts))
+        first = last
+    return groups
+
+
+def _boundaries(cuts: IntArray, distinct: IntArray) -> IntArray:
+    """(M, k + 1) run boundaries 0, cuts, L_s; no run empty.
+
+    The (M, k - 1) inner ``cuts`` are moved to be strictly increasing within
+    1 .. L_s - 1. Run r holds the distinct values b_r .. b_{r+1} - 1: tied samples stay together.
+    """
+    step = np.arange(cuts.shape[1])[None, :]
+    cuts = np.clip(cuts, step + 1, distinct[:, None] - cuts.shape[1] + step)
+    cuts = np.maximum.accumulate(cuts - step, axis=1) + step
+    edge = np.zeros((len(cuts), 1), dtype=np.intp)
+    return np.concatenate([edge, cuts, distinct[:, None]], axis=1)
+
+
+def _equal_count_partitions(group: _Group, k: int) -> IntArray:
+    """(S, k + 1) boundaries of k runs of about n / k samples each (needs L_s >= k)."""
+    cum = group.prefix[0][:, 1:]
+    targets = group.n[:, None] * np.arange(1, k)[None, :] / k
+    # The first value whose cumulative count reaches each target (a batched searchsorted;
+    # the padding repeats the total, which no target reaches).
+    cuts = np.sum(cum[:, :, None] < targets[:, None, :], axis=1) + 1
+    return _boundaries(cuts, group.distinct)
+
+
+def _run_sums(
+    prefix: tuple[FloatArray, FloatArray, FloatArray], bounds: IntArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(M, k) count, sum and sum of squares of each run from (M, L + 1) prefix sums."""
+    lo, hi = bounds[:, :-1], bounds[:, 1:]
+    p0, p1, p2 = (np.take_along_axis(p, hi, 1) - np.take_along_axis(p, lo, 1) for p in prefix)
+    return p0, p1, p2
+
+
+def _lloyd(group: _Group, bounds: IntArray) -> IntArray:
+    """Lloyd's k-means iterations on run partitions (S, k + 1) until no boundary moves.
+
+    In one dimension a point's nearest centre changes at the midpoints of adjacent
+    centres, so an iteration is: run means from prefix sums, then each boundary at the
+    first value above its midpoint (a value at a midpoint goes to the lower run). The
+    k-means objective never grows, and the partition ends at a fixed point.
+    """
+    above = np.where(group.counts > 0, group.values, np.inf)
+    bounds = bounds.copy()
+    active = np.arange(len(bounds))  # the partitions still moving
+    for _ in range(_LLOYD_ITER):
+        p0, p1, _ = (p[active] for p in group.prefix)
+        nk, s1, _ = _run_sums((p0, p1, p1), bounds[active])
+        means = s1 / nk
+        middle = 0.5 * (means[:, 1:] + means[:, :-1])
+        cuts = np.sum(above[active, None, :] <= middle[:, :, None], axis=2)
+        moved = _boundaries(cuts, group.distinct[active])
+        changed = np.any(moved != bounds[active], axis=1)
+        bounds[active[changed]] = moved[changed]
+        active = active[changed]
+        if active.size == 0:
+            break
+    return bounds
+
+
+def _run_costs(
+    w: FloatArray, s1: FloatArray, s2: FloatArray, valid: BoolArray, floor: float
+) -> FloatArray:
+    """(2, ...) costs of runs from their count w, sum s1 and sum of squares s2.
+
+    Element 0, k-means: the within-run sum of squares SSE = s2 - s1**2 / w.
+    Element 1, classification likelihood: minus the log-likelihood of the run's samples
+    under its own Gaussian (mean s1 / w, variance v = SSE / w + floor) weighted by its
+    share w / n, up to terms that sum to a constant over a partition:
+    w ln(v) / 2 + SSE / (2 v) - w ln(w).
+    Invalid cells (empty or reversed runs) cost +inf.
+    """
+    cost = np.full((2, *w.shape), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # Rounding can take a sum of squares a hair below 0.
+        sse = np.maximum(s2 - s1 * s1 / w, 0.0)
+        variance = sse / w + floor
+        likelihood = 0.5 * np.log(variance) + 0.5 * sse / (variance * w) - np.log(w)
+    np.copyto(cost[0], sse, where=valid)
+    np.multiply(likelihood, w, out=cost[1], where=valid)
+    return cost
+
+
+def _dp_partitions(
+    group: _Group, max_k: int, floor: float
+) -> tuple[list[IntArray], list[IntArray]]:
+    """The best partitions of every set into k runs, k = 1 .. max_k, for both run costs.
+
+    For a cost that adds up over runs, D_k(j), the least cost of the first j atoms in k
+    runs, obeys D_k(j) = min_{i < j} D_{k-1}(i) + cost(i, j), with cost(i, j) of the run
+    of atoms i .. j-1 from prefix sums (:func:`_run_costs`). The tables of all sets and
+    both costs are filled at once, O(k A**2) per set for A atoms: each distinct value,
+    or for sets with more than :data:`_MAX_ATOMS` of them, equal-count runs of them
+    (then the partition is the best over those boundaries only). For the likelihood cost
+    the best partition into runs is a start, not the classification optimum: with
+    unequal variances that need not be a partition into runs.
+
+    Returns:
+        The k-means and the likelihood partitions; element k - 1 of each is (S, k + 1)
+        boundaries (see :func:`_boundaries`), meaningless for sets with fewer than k
+        distinct values.
+    """
+    s_count, length = group.values.shape
+    atoms = np.minimum(np.arange(min(length, _MAX_ATOMS) + 1)[None, :], group.distinct[:, None])
+    large = np.flatnonzero(group.distinct > _MAX_ATOMS)
+    if large.size:
+        atoms[large] = _equal_count_partitions(group.rows(large), _MAX_ATOMS)
+    p0, p1, p2 = (np.take_along_axis(p, atoms, axis=1) for p in group.prefix)
+    size = atoms.shape[1]
+    last = np.count_nonzero(np.diff(atoms, axis=1), axis=1)
+    later = np.tri(size, k=-1, dtype=bool)  # [j, i]: i < j
+    choice = np.zeros((max_k, 2, s_count, size), dtype=np.intp)
+    rows = max(1, _DP_CELLS // (2 * size**2))
+    for first in range(0, s_count, rows):
+        part = slice(first, first + rows)
+        # cost[c, s, j, i]: cost c of the run of atoms i .. j-1 of set s.
+        w = p0[part, :, None] - p0[part, None, :]
+        cost = _run_costs(
+            w,
+            p1[part, :, None] - p1[part, None, :],
+            p2[part, :, None] - p2[part, None, :],
+            later & (w > 0),
+            floor,
+        )
+        best = np.full(cost.shape[:3], np.inf)
+        best[:, :, 0] = 0.0
+        total = np.empty_like(cost)
+        for k in range(max_k):
+            np.add(best[:, :, None, :], cost, out=total)
+            arg = np.argmin(total, axis=3)
+            choice[k, :, part] = arg
+            best = np.take_along_axis(total, arg[..., None], axis=3)[..., 0]
+    every = np.arange(s_count)
+    partitions: tuple[list[IntArray], list[IntArray]] = ([], [])
+    for c, found in enumerate(partitions):
+        for k in range(1, max_k + 1):
+            bounds = np.zeros((s_count, k + 1), dtype=np.intp)
+            bounds[:, k] = last
+            for level in range(k, 0, -1):
+                bounds[:, level - 1] = choice[level - 1, c, every, bounds[:, level]]
+            found.append(np.take_along_axis(atoms, bounds, axis=1))
+    return partitions
+
+
+def _hard_start(
+    prefix: tuple[FloatArray, FloatArray, FloatArray], bounds: IntArray, floor: float
+) -> Params:
+    """Each run's share, mean and floored variance: the M-step of a hard partition.
+
+    Args:
+        prefix: (M, L + 1) prefix sums of the models' sets.
+        bounds: (M, k + 1) run boundaries.
+        floor: ``min_std**2``.
+    """
+    nk, s1, s2 = _run_sums(prefix, bounds)
+    means = s1 / nk
+    variances = np.maximum(s2 / nk - means * means, 0.0) + floor
+    return nk / nk.sum(axis=1, keepdims=True), means, variances
+
+
+def _log_density(powers: FloatArray, params: Params) -> FloatArray:
+    """(M, k, L) ln(w_j N(x_l; mu_j, var_j)) + ln(2 pi) / 2 for every model.
+
+    ``powers`` (M, 3, L) holds x**2, x and 1, so the quadratic in x is one batched matrix
+    product. Its terms cancel where x is near mu; on centred data each is at most about
+    max|x|**2 / var, so the error is a few 1e-16 max|x|**2 / min_std**2 (about 1e-8 for
+    a set a minute wide at the default floor), far below what moves EM.
+    """
+    weights, means, variances = params
+    a = -0.5 / variances
+    b = means / variances
+    c = -0.5 * means * b - 0.5 * np.log(variances) + np.log(weights)
+    return np.stack([a, b, c], axis=2) @ powers
+
+
+def _e_step(
+    powers: FloatArray, counts: FloatArray, params: Params
+) -> tuple[FloatArray, FloatArray]:
+    """Log-likelihoods (M,) and count-weighted responsibilities (M, k, L) of M models.
+
+    r_jl = w_j N(x_l | j) / sum_i w_i N(x_l | i). With the variance floor no density
+    overflows (ln N <= -ln(min_std) < 355), but a sample many standard deviations from
+    every component underflows to 0 / 0. Those samples' models are redone in log space:
+    the largest term of each sample is subtracted before exponentiating (log-sum-exp),
+    which makes it exp(0) = 1, so every sum is >= 1. Elsewhere linear space is exact
+    enough and saves two passes.
+    """
+    log_p = _log_density(powers, params)
+    density = np.exp(np.maximum(log_p, _LOG_FLOOR, out=log_p), out=log_p)
+    total = density.sum(axis=1)
+    log_l = np.zeros(len(total))
+    if total.min() < _UNDERFLOW:
+        lost = np.flatnonzero(np.any((total < _UNDERFLOW) & (counts > 0), axis=1))
+        if lost.size:
+            redo = _log_density(powers[lost], (params[0][lost], params[1][lost], params[2][lost]))
+            top = redo.max(axis=1)
+            density[lost] = np.exp(np.maximum(redo - top[:, None, :], _LOG_FLOOR))
+            total[lost] = density[lost].sum(axis=1)
+            log_l[lost] = np.einsum("ml,ml->m", counts[lost], top)
+        # Padding (count 0) may still underflow: keep its 0 / total at 0.
+        np.maximum(total, _UNDERFLOW, out=total)
+    log_l += np.einsum("ml,ml->m", counts, np.log(total)) - _HALF_LOG_2PI * counts.sum(axis=1)
+    density *= (counts / total)[:, None, :]
+    return log_l, density
+
+
+def _m_step(powers: FloatArray, resp: FloatArray, floor: float) -> Params:
+    """The parameters that maximise the expected log-likelihood under ``resp`` (M, k, L).
+
+    The count-weighted sums of r x**2, r x and r per component are one batched product;
+    the variance is E[x**2] - mu**2 (clipped at 0 against rounding) plus the floor. On
+    centred data the cancellation costs about 1e-16 max|x|**2, a few 1e-13 s^2 for a
+    minute-wide set, against a floor of 1.9e-4 s^2 by default.
+    """
+    moments = resp @ powers.transpose(0, 2, 1)
+    nk = moments[:, :, 2] + _TINY
+    means = moments[:, :, 1] / nk
+    variances = np.maximum(moments[:, :, 0] / nk - means * means, 0.0) + floor
+    return nk / nk.sum(axis=1, keepdims=True), means, variances
+
+
+def _race(owner: IntArray, log_l: FloatArray) -> BoolArray:
+    """(M,) true for the models that lose: all but the best of each ``owner``.
+
+    The best has the highest ``log_l``; on a tie, the first.
+    """
+    order = np.lexsort((np.arange(len(owner)), -log_l, owner))
+    leads = np.r_[True, owner[order][1:] != owner[order][:-1]]
+    lost = np.ones(len(owner), dtype=bool)
+    lost[order[leads]] = False
+    return lost
+
+
+def _em(
+    powers: FloatArray, counts: FloatArray, start: Params, owner: IntArray, config: MixtureConfig
+) -> tuple[Params, FloatArray, BoolArray]:
+    """Run EM on M models at once from ``start``; converged models leave the batch.
+
+    Models with the same ``owner`` are starts of one fit: after :data:`_RACE`
+    iterations only the one of highest log-likelihood goes on.
+
+    Args:
+        powers: (M, 3, L) x**2, x, 1 of each model's (centred, distinct) values.
+        counts: (M, L) multiplicities, 0 on padding.
+        start: Initial parameters, each (M, k).
+        owner: (M,) the fit each model is a start of.
+        config: ``tol``, ``max_iter`` and the floor ``min_std``.
+
+    Returns:
+        The final parameters (each (M, k)), their log-likelihoods (M,; -inf for the
+        starts that lost the race) and whether EM converged (M,).
+    """
+    floor = config.min_std**2
+    n = counts.sum(axis=1)
+    final = (start[0].copy(), start[1].copy(), start[2].copy())
+    converged = np.zeros(len(n), dtype=bool)
+    running = np.ones(len(n), dtype=bool)  # false once a start lost the race
+    active = np.arange(len(n))
+    x, c, params, previous = powers, counts, start, np.full(len(n), -np.inf)
+    for iteration in range(1, config.max_iter + 1):
+        log_l, resp = _e_step(x, c, params)
+        params = _m_step(x, resp, floor)
+        mean_log_l = log_l / n[active]
+        done = np.abs(mean_log_l - previous) < config.tol
+        previous = mean_log_l
+        if iteration == _RACE:
+            lost = _race(owner[active], log_l)
+            running[active[lost]] = False
+            done |= lost
+        if done.any():
+            for out, p in zip(final, params, strict=True):
+                out[active[done]] = p[done]
+            converged[active[done]] = running[active[done]]
+            keep = ~done
+            active, x, c, previous = active[keep], x[keep], c[keep], previous[keep]
+            params = (params[0][keep], params[1][keep], params[2][keep])
+            if active.size == 0:
+                break
+    for out, p in zip(final, params, strict=True):
+        out[active] = p
+    log_l = np.full(len(n), -np.inf)
+    kept = (final[0][running], final[1][running], final[2][running])
+    log_l[running] = _e_step(powers[running], counts[running], kept)[0]
+    return final, log_l, converged
+
+
+@dataclass(frozen=True, slots=True)
+class _Sweep:
+    """The fits of one N for the sets ``first ..`` of a group (those with >= N values).
+
+    Attributes:
+        first: The first set of the group with at least N distinct values.
+        params: The chosen start's fit, each (S - first, N).
+        converged: (S - first,) whether its EM converged.
+        bic: (S - first,) its BIC.
+    """
+
+    first: int
+    params: Params
+    converged: BoolArray
+    bic: FloatArray
+
+
+def _fit_k(group: _Group, first: int, candidates: list[IntArray], config: MixtureConfig) -> _Sweep:
+    """Fit k components to the sets ``first ..`` of ``group`` from each candidate start.
+
+    ``candidates`` are partitions, each (S - first, k + 1), in order of preference.
+    """
+    k = candidates[0].shape[1] - 1
+    stacked = np.stack(candidates)
+    # A start that repeats an earlier one would repeat its EM.
+    new = np.ones(stacked.shape[:2], dtype=bool)
+    for c in range(1, len(candidates)):
+        for earlier in range(c):
+            new[c] &= np.any(stacked[c] != stacked[earlier], axis=1)
+    owner, which = np.nonzero(new.T)  # the models, by set, then by start
+    rows = owner + first
+    per_batch = max(1, _EM_CELLS // (k * group.values.shape[1] * len(candidates)))
+    fits = []
+    for lo in range(0, len(candidates[0]), per_batch):
+        batch = slice(*np.searchsorted(owner, [lo, lo + per_batch]))
+        r = rows[batch]
+        p0, p1, p2 = (p[r] for p in group.prefix)
+        start = _hard_start((p0, p1, p2), stacked[which[batch], owner[batch]], config.min_std**2)
+        fits.append(_em(group.powers[r], group.counts[r], start, owner[batch], config))
+    weights, means, variances = (np.concatenate([f[0][i] for f in fits]) for i in range(3))
+    log_l = np.concatenate([f[1] for f in fits])
+    converged = np.concatenate([f[2] for f in fits])
+    best = ~_race(owner, log_l)  # one per set, in set order
+    return _Sweep(
+        first,
+        (weights[best], means[best], variances[best]),
+        converged[best],
+        -2.0 * log_l[best] + (3 * k - 1) * np.log(group.n[first:]),
+    )
+
+
+def _fit_group(group: _Group, config: MixtureConfig) -> list[_Sweep]:
+    """Fit every N of every set of ``group``; element N - 1 holds the fits with N."""
+    max_k = int(min(config.max_components, group.distinct[-1]))
+    kmeans, likelihood = _dp_partitions(group, max_k, config.min_std**2)
+    sweeps = []
+    for k in range(1, max_k + 1):
+        # Sets are sorted by their number of distinct values: those that allow k
+        # components are a suffix.
+        first = int(np.searchsorted(group.distinct, k))
+        if k == 1:  # one component, one partition
+            candidates = [kmeans[0][first:]]
+        else:
+            tail = group.rows(np.arange(first, len(group.index)))
+            candidates = [_lloyd(tail, kmeans[k - 1][first:]), likelihood[k - 1][first:]]
+        sweeps.append(_fit_k(group, first, candidates, config))
+    return sweeps
+
+
+def _samples(samples: NDArray[np.float64]) -> FloatArray:
+    x = np.asarray(samples, dtype=np.float64).ravel()
+    if x.size == 0 or not np.all(np.isfinite(x)):
+        msg = "a mixture needs at least one sample, all finite"
+        raise ValueError(msg)
+    return x
+
+
+def _chosen(x: FloatArray, group: _Group, row: int, sweeps: list[_Sweep]) -> Mixture:
+    """The mixture of least BIC of set ``row`` of ``group`` (samples ``x``)."""
+    tried = [s for s in sweeps if s.first <= row]
+    scores = [float(s.bic[row - s.first]) for s in tried]
+    pick = int(np.argmin(scores))  # the first on a tie, as fit_mixture
+    sweep, at = tried[pick], row - tried[pick].first
+    order = np.argsort(sweep.params[1][at], kind="stable")
+    weights, means, variances = (p[at][order] for p in sweep.params)
+    chosen = Mixture(weights, means + group.shift[row], np.sqrt(variances), x.size)
+    scores[pick] = bic(x, chosen)
+    converged = bool(sweep.converged[at])
+    return Mixture(chosen.weights, chosen.means, chosen.stds, x.size, tuple(scores), converged)
+
+
+def fit_mixtures(
+    sets: Sequence[NDArray[np.float64]], config: MixtureConfig | None = None
+) -> list[Mixture]:
+    """Fit a 1-D GMM to each sample set, N chosen by least BIC, all in batched EM.
+
+    The semantics are those of :func:`pipeline.model.mixture.fit_mixture`: N = 1 ..
+    min(``max_components``, distinct values), BIC = -2 ln L + (3N - 1) ln n, the floor
+    ``min_std**2`` added to every variance, components sorted by mean; a set with one
+    distinct value gets one component there with std ``min_std``. The chosen model's
+    BIC is that of :func:`~pipeline.model.mixture.bic` on the set itself; the others
+    are the same formula, computed in the batch.
+
+    Args:
+        sets: Each (n_i,) samples, seconds.
+        config: The sweep's parameters; ``seed`` is unused (the starts are
+            deterministic).
+
+    Returns:
+        One mixture per set, in order.
+
+    >>> one, two = fit_mixtures([np.array([2.0, 2.0]), np.repeat([0.0, 5.0], [3, 1])])
+    >>> one.means.tolist(), one.stds.tolist(), len(one.bic)
+    ([2.0], [0.0136], 1)
+    >>> two.components, np.round(two.means, 9).tolist(), np.round(two.weights, 9).tolist()
+    (2, [0.0, 5.0], [0.75, 0.25])
+
+    Raises:
+        ValueError: A set is empty or holds a non-finite value, or ``config`` has no
+            positive floor or no component to try.
+    """
+    config = config or MixtureConfig()
+    if not config.min_std > 0 or config.max_components < 1:
+        msg = f"need min_std > 0 and max_components >= 1, got {config}"
+        raise ValueError(msg)
+    checked = [_samples(s) for s in sets]
+    results: dict[int, Mixture] = {}
+    reduced = []
+    for i, x in enumerate(checked):
+        values, counts = np.unique(x, return_counts=True)
+        if len(values) == 1:
+            one = Mixture(np.ones(1), x[:1].copy(), np.full(1, config.min_std), x.size)
+            results[i] = Mixture(one.weights, one.means, one.stds, x.size, (bic(x, one),))
+        else:
+            reduced.append((i, values, counts.astype(np.float64)))
+    for group in _groups(reduced):
+        sweeps = _fit_group(group, config)
+        for row, i in enumerate(group.index.tolist()):
+            results[i] = _chosen(checked[i], group, row, sweeps)
+    return [results[i] for i in range(len(checked))]
+
+
+def fit_mixture_batched(
+    samples: NDArray[np.float64], config: MixtureConfig | None = None
+) -> Mixture:
+    """Fit one set as :func:`~pipeline.model.mixture.fit_mixture` does (a ``fitter``).
+
+    Raises:
+        ValueError: ``samples`` is empty or holds a non-finite value, or ``config`` has
+            no positive floor or no component to try.
+    """
+    return fit_mixtures([samples], config)[0]
