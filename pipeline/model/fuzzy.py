@@ -52,15 +52,8 @@ __all__ = [
 DEFAULT_EPSILON: Final = 0.1
 """Equality margin (s): two keypoints closer than this count as simultaneous."""
 
-BASE_RELATIONS: Final[tuple[Relation, ...]] = (
-    "before",
-    "meets",
-    "overlaps",
-    "starts",
-    "during",
-    "finishes",
-    "equals",
-)
+# RELATIONS lists the seven the paper defines directly first, then their converses.
+BASE_RELATIONS: Final[tuple[Relation, ...]] = RELATIONS[:7]
 """The relations the paper defines directly; the other six are their converses."""
 
 

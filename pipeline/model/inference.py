@@ -52,6 +52,7 @@ from pipeline.model.mixture import Mixture
 __all__ = [
     "DEFAULT_TAU",
     "KEYPOINT_NAMES",
+    "SEPARATING",
     "assign_sttcs",
     "find_ssttcs",
     "find_subtasks",
@@ -78,7 +79,8 @@ KEYPOINT_NAMES: Final[dict[Keypoints, str]] = {
 }
 """How :class:`~pipeline.model.constraints.SSTTC` names the keypoint differences."""
 
-_SEPARATING: Final = frozenset({"before", "after"})
+SEPARATING: Final = frozenset({"before", "after"})
+"""The relations that order two actions apart: they do not tie a subtask together."""
 _POINT_CODE: Final[dict[PointRelation, int]] = {"before": 0, "equals": 1, "after": 2}
 # The four point relations of a row as a base-3 number (ss most significant) -> index
 # of the relation they define in RELATIONS, -1 for the 81 - 13 combinations of none.
@@ -341,7 +343,7 @@ def find_subtasks(
     graph: nx.Graph[str] = nx.Graph()
     graph.add_nodes_from(actions)
     graph.add_nodes_from(a for c in sttcs for a in (c.a1, c.a2))
-    graph.add_edges_from((c.a1, c.a2) for c in sttcs if c.relation not in _SEPARATING)
+    graph.add_edges_from((c.a1, c.a2) for c in sttcs if c.relation not in SEPARATING)
     subtasks = tuple(sorted(tuple(sorted(c)) for c in nx.connected_components(graph)))
     return subtasks, subtask_precedences(subtasks, [(c.a1, c.relation, c.a2) for c in sttcs])
 
@@ -360,7 +362,7 @@ def subtask_precedences(
     index = {a: i for i, subtask in enumerate(subtasks) for a in subtask}
     found = set()
     for a1, relation, a2 in relations:
-        if relation in _SEPARATING:
+        if relation in SEPARATING:
             first, then = (a1, a2) if relation == "before" else (a2, a1)
             if index[first] != index[then]:
                 found.add((index[first], index[then]))

@@ -168,9 +168,8 @@ def _hand_actions(spec: TaskSpec, mode: ModeSpec) -> dict[Hand, list[str]]:
 class _Search:
     """Depth-first search of the orders of each hand, pruned by consistency."""
 
-    def __init__(self, index: PointIndex, limit: int) -> None:
+    def __init__(self, index: PointIndex) -> None:
         self.index = index
-        self.limit = limit
         self.conflict: InfeasibleError | None = None
 
     def orders(
@@ -212,7 +211,7 @@ def enumerate_executions(spec: TaskSpec, limit: int = MAX_EXECUTIONS) -> tuple[E
             msg = f"mode {mode.name!r} admits no execution: {err}"
             raise InfeasibleError(msg, err.conflicts) from None
         actions = _hand_actions(spec, mode)
-        search = _Search(index, limit)
+        search = _Search(index)
         count = 0
         for left, after_left in search.orders(base, "left", actions["left"], ()):
             for right, _ in search.orders(after_left, "right", actions["right"], ()):

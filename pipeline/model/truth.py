@@ -36,7 +36,7 @@ from pipeline.model.allen import (
     converse,
     point_conditions,
 )
-from pipeline.model.inference import subtask_precedences
+from pipeline.model.inference import SEPARATING, subtask_precedences
 from pipeline.model.planner import Demonstration, Execution, PointIndex, execution_network
 from pipeline.model.stn import TemporalNetwork
 from pipeline.model.taskspec import TaskSpec
@@ -45,7 +45,6 @@ from pipeline.model.timebase import NS_PER_S
 __all__ = ["Ambiguous", "Truth", "TruthConstraint", "normalise", "task_truth"]
 
 _TOL: Final = 1e-9
-SEPARATING: Final = frozenset({"before", "after"})
 
 
 @dataclass(frozen=True, slots=True)

@@ -6,7 +6,7 @@ both the stage and the Python API (:func:`pipeline.learn`) use.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final, Literal
@@ -80,6 +80,12 @@ def _check(options: FitOptions) -> None:
         raise UsageError(msg)
 
 
+def _kept(table: pd.DataFrame, ignore: Sequence[str]) -> pd.DataFrame:
+    """The rows whose verb and action id are both outside ``ignore``."""
+    ignored = set(ignore)
+    return table[~(table["verb"].isin(ignored) | table["action"].isin(ignored))]
+
+
 def fit_table(
     table: pd.DataFrame,
     options: FitOptions | None = None,
@@ -96,8 +102,7 @@ def fit_table(
     """
     options = options or FitOptions()
     _check(options)
-    ignored = set(options.ignore)
-    kept = table[~(table["verb"].isin(ignored) | table["action"].isin(ignored))]
+    kept = _kept(table, options.ignore)
     actions = kept["action"].nunique()
     if actions < 2:  # noqa: PLR2004 - a pair needs two actions
         msg = (
@@ -143,10 +148,7 @@ def fit(
     _check(options)
     keypoints, output = Path(keypoints), Path(output)
     table = read_keypoints(keypoints)
-    ignored = set(options.ignore)
-    actions = set(
-        table.loc[~(table["verb"].isin(ignored) | table["action"].isin(ignored)), "action"]
-    )
+    actions = set(_kept(table, options.ignore)["action"])
     with progress_bar() as progress:
         task = progress.add_task("fit", total=pair_count(actions), visible=show_progress)
         apkm = fit_table(table, options, on_pair=lambda: progress.advance(task), source=keypoints)

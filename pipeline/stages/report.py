@@ -39,6 +39,7 @@ from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
 from pipeline.model.apkm import APKM
 from pipeline.model.constraints import STTC, TaskConstraints
+from pipeline.model.inference import SEPARATING
 from pipeline.model.scoring import Score, Triple, score, score_dict, truth_relation
 from pipeline.model.truth import Truth
 from pipeline.plots.gmm import gmm_panel
@@ -49,7 +50,6 @@ __all__ = ["ReportResult", "report"]
 
 _DPI: Final = 100
 _GMM_PAIRS: Final = 4
-_SEPARATING: Final = frozenset({"before", "after"})
 _TOUCHING: Final = frozenset({"meets", "met_by"})
 _CSS: Final = """
 body { font-family: sans-serif; margin: 2em auto; max-width: 72em; color: #222; }
@@ -143,7 +143,7 @@ def _default_pairs(model: TaskConstraints) -> list[tuple[str, str]]:
     met_by: their GMMs show the most (the offsets a robot must keep).
     """
     ranked = sorted(model.sttcs, key=lambda c: (c.relation in _TOUCHING, -c.degree, c.a1, c.a2))
-    tying = [c for c in ranked if c.relation not in _SEPARATING]
+    tying = [c for c in ranked if c.relation not in SEPARATING]
     return [(c.a1, c.a2) for c in (tying or ranked)[:_GMM_PAIRS]]
 
 
