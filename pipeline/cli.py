@@ -155,13 +155,30 @@ def fit_command(
     seed: Annotated[int, typer.Option(help="Seed of the GMM initialisation.")] = 0,
     fitter: Annotated[
         Fitter,
-        typer.Option(help="sklearn: the reference; batched: numpy EM over all sets at once."),
-    ] = "sklearn",
+        typer.Option(help="batched: numpy EM over all sets at once; sklearn: the reference."),
+    ] = "batched",
+    jobs: Annotated[
+        int | None,
+        typer.Option(
+            "--jobs",
+            "-j",
+            help="Worker processes to fit in.",
+            show_default="all cores with --fitter sklearn, else 1",
+        ),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="Fit on the Dask cluster of this scheduler, tcp://host:port "
+            r"(needs ttm-pipe\[cluster]).",  # \[: not rich markup
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Fit the Action Pair Keypoint Model: a GMM per keypoint difference of every pair."""
     labels = tuple(x.strip() for x in ignore.split(",") if x.strip())
     options = FitOptions(ignore=labels, min_std=min_std, seed=seed, fitter=fitter)
-    result = fit(keypoints, output, options)
+    result = fit(keypoints, output, options, jobs=jobs, scheduler=scheduler)
     _say(
         f"fit: {_count(result.pairs, 'action pair')} of {_count(result.actions, 'action')} "
         f"from {_count(result.demos, 'demonstration')} -> {result.output}"

@@ -5,6 +5,10 @@ status the command line returns for it. Errors caused by an input name the file,
 record inside it (a line, or a topic and log time) and the reason, and build their
 message from these fields, so that callers can also read them programmatically.
 
+Errors with fields of their own pickle by them (``__reduce__``), so that one raised in a
+worker process of :mod:`pipeline.stages.parallel` reaches the main process whole: the
+default pickling calls ``__init__(*args)``, and ``args`` holds only the message.
+
 Exit statuses (documented in the README):
 
 * 0: success;
@@ -16,6 +20,7 @@ Exit statuses (documented in the README):
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 __all__ = [
     "InfeasibleError",
@@ -53,6 +58,10 @@ class InputError(PipelineError):
         self.record = record
         super().__init__(self.message)
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickle by the fields (the default passes ``args``, the message, to __init__)."""
+        return type(self), (self.path, self.reason, self.record), self.__dict__
+
     @property
     def message(self) -> str:
         """One line: ``path: record: reason``."""
@@ -69,6 +78,10 @@ class OutputError(PipelineError):
         self.path = Path(path)
         self.reason = reason
         super().__init__(f"{self.path}: cannot write: {reason}")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickle by the fields (the default passes ``args``, the message, to __init__)."""
+        return type(self), (self.path, self.reason), self.__dict__
 
 
 class InfeasibleError(PipelineError):

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
+import distributed
 import pytest
 from typer.testing import CliRunner, Result
 
@@ -139,3 +140,15 @@ def cli() -> Callable[..., Result]:
         return runner.invoke(app, [str(a) for a in args])
 
     return run
+
+
+@pytest.fixture(scope="session")
+def dask_scheduler() -> Iterator[str]:
+    """The address of a local Dask cluster of two single-threaded worker processes."""
+    # The scheduler serves HTTP even without a dashboard: on port 8787, or with a
+    # UserWarning on another one when 8787 is taken. Port 0 is a free one, no warning.
+    # distributed's LocalCluster() is not annotated.
+    with distributed.LocalCluster(  # type: ignore[no-untyped-call]
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+    ) as cluster:
+        yield cluster.scheduler_address

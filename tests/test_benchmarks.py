@@ -1,9 +1,9 @@
 """The bundled benchmarks, learned with the default parameters, find what their truth says.
 
 ``sample_logs/pouring`` (20 demonstrations) and ``sample_logs/muesli`` (60) are read from
-their MCAP renditions by the extract stage and learned with :func:`pipeline.learn`.
-Fitting muesli's 300 action pairs with scikit-learn takes most of a minute, so each
-benchmark is learned once per module.
+their MCAP renditions by the extract stage and learned with :func:`pipeline.learn`
+(the default, batched fitter, in as many worker processes as there are cores). Fitting
+still takes seconds, so each benchmark is learned once per module.
 """
 
 from __future__ import annotations

@@ -273,16 +273,17 @@ def test_fit_twice_gives_identical_bytes(cli: Cli, built: Built, tmp_path: Path)
     assert first.read_bytes() == built.apkm.read_bytes()
 
 
-def test_fit_with_the_batched_fitter_records_it_and_infers_the_same_sttcs(
+def test_fit_with_the_sklearn_fitter_records_it_and_infers_the_same_sttcs(
     cli: Cli, built: Built, tmp_path: Path
 ) -> None:
+    assert valid(built.apkm, "apkm.schema.json")["parameters"]["fitter"] == "batched"
     apkm = tmp_path / "apkm.json"
-    ok(cli("fit", built.keypoints, "-o", apkm, "--fitter", "batched"))
-    assert valid(apkm, "apkm.schema.json")["parameters"]["fitter"] == "batched"
-    ok(cli("infer", apkm, "-o", tmp_path / "batched.json"))
-    ok(cli("infer", built.apkm, "-o", tmp_path / "sklearn.json"))
-    batched = json.loads((tmp_path / "batched.json").read_text())["sttcs"]
+    ok(cli("fit", built.keypoints, "-o", apkm, "--fitter", "sklearn"))
+    assert valid(apkm, "apkm.schema.json")["parameters"]["fitter"] == "sklearn"
+    ok(cli("infer", apkm, "-o", tmp_path / "sklearn.json"))
+    ok(cli("infer", built.apkm, "-o", tmp_path / "batched.json"))
     reference = json.loads((tmp_path / "sklearn.json").read_text())["sttcs"]
+    batched = json.loads((tmp_path / "batched.json").read_text())["sttcs"]
     assert [(c["a1"], c["relation"], c["a2"]) for c in batched] == [
         (c["a1"], c["relation"], c["a2"]) for c in reference
     ]

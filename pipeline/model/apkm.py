@@ -15,8 +15,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from itertools import combinations
-from typing import Any
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,11 +31,51 @@ _PAIRS_PER_BATCH = 64  # pairs per fitter call: large enough to batch, small for
 __all__ = [
     "APKM",
     "DurationStats",
+    "Mapper",
     "PairModel",
     "fit_apkm",
     "keypoint_differences",
     "mirror_samples",
 ]
+
+
+_T = TypeVar("_T")
+_R = TypeVar("_R")
+
+
+class Mapper(Protocol):
+    """An ordered map, ``mapper(function, items) == [function(x) for x in items]``.
+
+    It may run the calls anywhere (worker processes, a cluster: see
+    :func:`pipeline.stages.parallel.parallel_map`), so ``function`` and the items must
+    pickle. ``on_result(index, result)``, if given, is called in the caller's process as
+    each result arrives, in any order. A Protocol rather than a ``Callable`` alias: the
+    alias would fix the item and result types once per use, a mapper serves any.
+    """
+
+    def __call__(
+        self,
+        function: Callable[[_T], _R],
+        items: Sequence[_T],
+        /,
+        on_result: Callable[[int, _R], None] | None = None,
+    ) -> list[_R]:
+        """Return ``[function(x) for x in items]``."""
+
+
+def _serial_map(
+    function: Callable[[_T], _R],
+    items: Sequence[_T],
+    /,
+    on_result: Callable[[int, _R], None] | None = None,
+) -> list[_R]:
+    """The :class:`Mapper` that calls ``function`` here, one item after the other."""
+    results = []
+    for index, item in enumerate(items):
+        results.append(result := function(item))
+        if on_result is not None:
+            on_result(index, result)
+    return results
 
 
 @dataclass(frozen=True, slots=True)
@@ -157,6 +198,13 @@ def mirror_samples(
     return {k: -samples[mirror(k)] for k in KEYPOINTS}
 
 
+def _fit_sets(
+    fitter: BatchFitter, config: MixtureConfig, sets: Sequence[NDArray[np.float64]]
+) -> list[Mixture]:
+    """``fitter(sets, config)``: a module-level function, so that its partials pickle."""
+    return fitter(sets, config)
+
+
 def fit_apkm(  # noqa: PLR0913 - the four parallel columns of the observations
     demo: Sequence[str],
     action: Sequence[str],
@@ -166,25 +214,41 @@ def fit_apkm(  # noqa: PLR0913 - the four parallel columns of the observations
     config: MixtureConfig | None = None,
     fitter: BatchFitter = fit_each,
     on_pair: Callable[[], None] | None = None,
+    map: Mapper = _serial_map,  # noqa: A002 - the builtin it generalises
 ) -> APKM:
     """Fit the APKM of a set of observations (arrays as in :func:`keypoint_differences`).
 
     ``fitter`` fits a batch of sample sets at once: scikit-learn one set after the other
     (:func:`~pipeline.model.mixture.fit_each`, the reference) or the batched EM of
-    :mod:`pipeline.model.batched_mixture`. Pairs go to it in chunks, so that a batched
-    fitter gains while ``on_pair`` (called after each pair) still shows progress.
+    :mod:`pipeline.model.batched_mixture`. Pairs go to it in chunks of a fixed size, so
+    that a batched fitter gains while ``on_pair`` (called after each pair, in the
+    caller's process) still shows progress. ``map`` runs the chunks, here by default, or
+    in parallel (:func:`pipeline.stages.parallel.parallel_map`; ``fitter`` must then
+    pickle). The chunks do not depend on ``map``: a batched fitter's result depends on
+    which sets share a batch, and the model is the same however the chunks are run.
     """
     config = config or MixtureConfig()
     differences = list(keypoint_differences(demo, action, start, end).items())
-    pairs = {}
-    for first in range(0, len(differences), _PAIRS_PER_BATCH):
-        chunk = differences[first : first + _PAIRS_PER_BATCH]
-        fitted = fitter([samples[key] for _, samples in chunk for key in KEYPOINTS], config)
-        for i, ((a1, a2), samples) in enumerate(chunk):
-            mixtures = dict(zip(KEYPOINTS, fitted[4 * i : 4 * i + 4], strict=True))
-            pairs[(a1, a2)] = PairModel(a1, a2, samples, mixtures)
-            if on_pair is not None:
+    chunks = [
+        differences[first : first + _PAIRS_PER_BATCH]
+        for first in range(0, len(differences), _PAIRS_PER_BATCH)
+    ]
+
+    def arrived(index: int, _: list[Mixture]) -> None:
+        if on_pair is not None:
+            for _pair in chunks[index]:
                 on_pair()
+
+    fitted = map(
+        partial(_fit_sets, fitter, config),
+        [[samples[key] for _, samples in chunk for key in KEYPOINTS] for chunk in chunks],
+        on_result=arrived,
+    )
+    pairs = {}
+    for chunk, mixtures in zip(chunks, fitted, strict=True):
+        for i, ((a1, a2), samples) in enumerate(chunk):
+            four = dict(zip(KEYPOINTS, mixtures[4 * i : 4 * i + 4], strict=True))
+            pairs[(a1, a2)] = PairModel(a1, a2, samples, four)
     durations = {}
     actions = np.asarray(action)
     length = np.asarray(end, dtype=np.float64) - np.asarray(start, dtype=np.float64)

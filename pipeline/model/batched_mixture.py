@@ -45,14 +45,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Final
+from typing import Final, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.model.mixture import Mixture, MixtureConfig, bic
 
-__all__ = ["fit_mixture_batched", "fit_mixtures"]
+__all__ = ["SweepFits", "fit_mixture_batched", "fit_mixtures", "fit_sweeps"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -74,6 +74,14 @@ _LLOYD_ITER: Final = 100
 # EM iterations after which only the leading start of a fit goes on (the first E-step
 # compares the starts themselves).
 _RACE: Final = 1
+# Warm starts (fit_sweeps): a set is also fitted cold while it has fewer samples than
+# this (small sets are cheap, and their optimum still moves a lot), and again each time
+# it has grown by this factor since its last cold fit; the better fit of each N is
+# kept. Warm starts alone stay in the optimum they first found: over the steps of a
+# motor scenario 88% of their BICs were no worse than scikit-learn's, with these
+# refits 98% (the README's `make bench` figures).
+_COLD_BELOW: Final = 20
+_REFIT_GROWTH: Final = 1.25
 # sklearn adds 10 machine epsilons to every component's responsibility sum, so that a
 # component that lost all its samples keeps a finite mean; so do we.
 _TINY: Final = 10.0 * float(np.finfo(np.float64).eps)
@@ -462,12 +470,42 @@ class _Sweep:
     bic: FloatArray
 
 
+def _batched_em(
+    group: _Group, rows: IntArray, start: Params, owner: IntArray, config: MixtureConfig
+) -> tuple[Params, FloatArray, BoolArray]:
+    """:func:`_em` on the models ``rows`` of ``group`` from ``start``, in cache-sized batches.
+
+    ``owner`` (ascending) groups the models that are starts of one fit; a batch never
+    splits a fit.
+    """
+    k = start[0].shape[1]
+    starts_per_fit = max(1, len(owner) // max(1, len(np.unique(owner))))
+    per_batch = max(1, _EM_CELLS // (k * group.values.shape[1] * starts_per_fit))
+    fits = []
+    for lo in range(int(owner[0]), int(owner[-1]) + 1, per_batch):
+        batch = slice(*np.searchsorted(owner, [lo, lo + per_batch]))
+        r = rows[batch]
+        part = (start[0][batch], start[1][batch], start[2][batch])
+        fits.append(_em(group.powers[r], group.counts[r], part, owner[batch], config))
+    weights, means, variances = (np.concatenate([f[0][i] for f in fits]) for i in range(3))
+    log_l = np.concatenate([f[1] for f in fits])
+    converged = np.concatenate([f[2] for f in fits])
+    return (weights, means, variances), log_l, converged
+
+
+def _sweep(group: _Group, first: int, fit: tuple[Params, FloatArray, BoolArray]) -> _Sweep:
+    """The :class:`_Sweep` of one fit per set ``first ..`` of ``group``."""
+    (weights, means, variances), log_l, converged = fit
+    k = weights.shape[1]
+    bic_k = -2.0 * log_l + (3 * k - 1) * np.log(group.n[first:])
+    return _Sweep(first, (weights, means, variances), converged, bic_k)
+
+
 def _fit_k(group: _Group, first: int, candidates: list[IntArray], config: MixtureConfig) -> _Sweep:
     """Fit k components to the sets ``first ..`` of ``group`` from each candidate start.
 
     ``candidates`` are partitions, each (S - first, k + 1), in order of preference.
     """
-    k = candidates[0].shape[1] - 1
     stacked = np.stack(candidates)
     # A start that repeats an earlier one would repeat its EM.
     new = np.ones(stacked.shape[:2], dtype=bool)
@@ -476,24 +514,12 @@ def _fit_k(group: _Group, first: int, candidates: list[IntArray], config: Mixtur
             new[c] &= np.any(stacked[c] != stacked[earlier], axis=1)
     owner, which = np.nonzero(new.T)  # the models, by set, then by start
     rows = owner + first
-    per_batch = max(1, _EM_CELLS // (k * group.values.shape[1] * len(candidates)))
-    fits = []
-    for lo in range(0, len(candidates[0]), per_batch):
-        batch = slice(*np.searchsorted(owner, [lo, lo + per_batch]))
-        r = rows[batch]
-        p0, p1, p2 = (p[r] for p in group.prefix)
-        start = _hard_start((p0, p1, p2), stacked[which[batch], owner[batch]], config.min_std**2)
-        fits.append(_em(group.powers[r], group.counts[r], start, owner[batch], config))
-    weights, means, variances = (np.concatenate([f[0][i] for f in fits]) for i in range(3))
-    log_l = np.concatenate([f[1] for f in fits])
-    converged = np.concatenate([f[2] for f in fits])
+    p0, p1, p2 = (p[rows] for p in group.prefix)
+    start = _hard_start((p0, p1, p2), stacked[which, owner], config.min_std**2)
+    params, log_l, converged = _batched_em(group, rows, start, owner, config)
     best = ~_race(owner, log_l)  # one per set, in set order
-    return _Sweep(
-        first,
-        (weights[best], means[best], variances[best]),
-        converged[best],
-        -2.0 * log_l[best] + (3 * k - 1) * np.log(group.n[first:]),
-    )
+    chosen = (params[0][best], params[1][best], params[2][best])
+    return _sweep(group, first, (chosen, log_l[best], converged[best]))
 
 
 def _fit_group(group: _Group, config: MixtureConfig) -> list[_Sweep]:
@@ -514,6 +540,34 @@ def _fit_group(group: _Group, config: MixtureConfig) -> list[_Sweep]:
     return sweeps
 
 
+def _fit_group_warm(
+    group: _Group, previous: Sequence[SweepFits], config: MixtureConfig
+) -> list[_Sweep]:
+    """As :func:`_fit_group`, each N's EM started from the set's previous fit with N.
+
+    ``previous[row]`` is the earlier fit of set ``row`` of ``group``, with every N the
+    set allows now.
+    """
+    max_k = int(min(config.max_components, group.distinct[-1]))
+    weights, means, variances = (
+        np.stack([getattr(f, name) for f in previous])
+        for name in ("weights", "means", "variances")
+    )
+    means -= group.shift[:, None, None]
+    sweeps = []
+    for k in range(1, max_k + 1):
+        first = int(np.searchsorted(group.distinct, k))
+        rows = np.arange(first, len(group.index))
+        start = (
+            weights[first:, k - 1, :k],
+            means[first:, k - 1, :k],
+            variances[first:, k - 1, :k],
+        )
+        fit = _batched_em(group, rows, start, rows - first, config)
+        sweeps.append(_sweep(group, first, fit))
+    return sweeps
+
+
 def _samples(samples: NDArray[np.float64]) -> FloatArray:
     x = np.asarray(samples, dtype=np.float64).ravel()
     if x.size == 0 or not np.all(np.isfinite(x)):
@@ -522,39 +576,184 @@ def _samples(samples: NDArray[np.float64]) -> FloatArray:
     return x
 
 
-def _chosen(x: FloatArray, group: _Group, row: int, sweeps: list[_Sweep]) -> Mixture:
-    """The mixture of least BIC of set ``row`` of ``group`` (samples ``x``)."""
-    tried = [s for s in sweeps if s.first <= row]
-    scores = [float(s.bic[row - s.first]) for s in tried]
-    pick = int(np.argmin(scores))  # the first on a tie, as fit_mixture
-    sweep, at = tried[pick], row - tried[pick].first
-    order = np.argsort(sweep.params[1][at], kind="stable")
-    weights, means, variances = (p[at][order] for p in sweep.params)
-    chosen = Mixture(weights, means + group.shift[row], np.sqrt(variances), x.size)
-    scores[pick] = bic(x, chosen)
-    converged = bool(sweep.converged[at])
-    return Mixture(chosen.weights, chosen.means, chosen.stds, x.size, tuple(scores), converged)
+@dataclass(frozen=True, slots=True)
+class SweepFits:
+    """Every N's fit of one sample set: where the next fit of a grown set may start.
+
+    Attributes:
+        n: Number of samples fitted.
+        cold_n: Number of samples at the last fit from cold starts.
+        tried: The largest N fitted.
+        weights, means, variances: (K, K) for K = ``max_components``: row N - 1 holds
+            the N components' parameters in its first N columns (means in seconds,
+            variances in s^2), for N = 1 .. ``tried``.
+    """
+
+    n: int
+    cold_n: int
+    tried: int
+    weights: FloatArray
+    means: FloatArray
+    variances: FloatArray
 
 
-def fit_mixtures(
-    sets: Sequence[NDArray[np.float64]], config: MixtureConfig | None = None
-) -> list[Mixture]:
+def _results(
+    group: _Group, sweeps: list[_Sweep], cold_n: Sequence[int], config: MixtureConfig
+) -> list[tuple[Mixture, SweepFits]]:
+    """Per set of ``group``, the mixture of least BIC and every N's fit.
+
+    ``cold_n[row]`` is the set's sample count at its last cold fit.
+    """
+    s_count, top = len(group.index), config.max_components
+    scores = np.full((s_count, top), np.inf)
+    converged = np.zeros((s_count, top), dtype=bool)
+    tables = np.zeros((3, s_count, top, top))
+    for k, sweep in enumerate(sweeps, start=1):
+        scores[sweep.first :, k - 1] = sweep.bic
+        converged[sweep.first :, k - 1] = sweep.converged
+        for table, p in zip(tables, sweep.params, strict=True):
+            table[sweep.first :, k - 1, :k] = p
+    tables[1] += group.shift[:, None, None]  # means back to seconds
+    tried = np.minimum(group.distinct, len(sweeps))
+    picks = np.argmin(scores, axis=1)  # the first on a tie, as fit_mixture
+    found = []
+    for row in range(s_count):
+        k = int(picks[row]) + 1
+        weights, means, variances = (t[row, k - 1, :k] for t in tables)
+        order = np.argsort(means, kind="stable")
+        mixture = Mixture(
+            weights[order],
+            means[order],
+            np.sqrt(variances[order]),
+            int(group.n[row]),
+            tuple(scores[row, : tried[row]].tolist()),
+            bool(converged[row, k - 1]),
+        )
+        fits = SweepFits(
+            int(group.n[row]), cold_n[row], int(tried[row]), *(t[row] for t in tables)
+        )
+        found.append((mixture, fits))
+    return found
+
+
+def fit_sweeps(
+    sets: Sequence[NDArray[np.float64]],
+    config: MixtureConfig | None = None,
+    previous: Sequence[SweepFits | None] | None = None,
+) -> tuple[list[Mixture], list[SweepFits | None]]:
     """Fit a 1-D GMM to each sample set, N chosen by least BIC, all in batched EM.
 
     The semantics are those of :func:`pipeline.model.mixture.fit_mixture`: N = 1 ..
     min(``max_components``, distinct values), BIC = -2 ln L + (3N - 1) ln n, the floor
     ``min_std**2`` added to every variance, components sorted by mean; a set with one
-    distinct value gets one component there with std ``min_std``. The chosen model's
-    BIC is that of :func:`~pipeline.model.mixture.bic` on the set itself; the others
-    are the same formula, computed in the batch.
+    distinct value gets one component there with std ``min_std``. BICs are computed in
+    the batch, over a set's centred distinct values: they match
+    :func:`~pipeline.model.mixture.bic` up to rounding.
+
+    **Warm starts.** When demonstrations are added one at a time, a set grows by a few
+    samples and its optimum barely moves. ``previous[i]``, the fits of an earlier,
+    smaller version of set i, makes each N's EM start from the earlier fit with N
+    instead of from the two cold starts: no dynamic programme, no race, and EM
+    converges in a few iterations. A set whose sweep got longer (more distinct values
+    allow a larger N) is fitted cold; a set smaller than :data:`_COLD_BELOW` samples,
+    or grown by :data:`_REFIT_GROWTH` since its last cold fit, is fitted both ways and
+    keeps, for each N, the fit of higher likelihood: a warm start alone would stay in
+    the optimum it found first.
 
     Args:
         sets: Each (n_i,) samples, seconds.
         config: The sweep's parameters; ``seed`` is unused (the starts are
             deterministic).
+        previous: Per set, its earlier fits or ``None`` for a cold fit.
 
     Returns:
-        One mixture per set, in order.
+        One mixture per set, in order, and per set its fits for a later warm start
+        (``None`` for a set of one distinct value, whose fit needs no EM).
+
+    Raises:
+        ValueError: A set is empty or holds a non-finite value, ``previous`` does not
+            match ``sets``, or ``config`` has no positive floor or no component to try.
+    """
+    config = config or MixtureConfig()
+    if not config.min_std > 0 or config.max_components < 1:
+        msg = f"need min_std > 0 and max_components >= 1, got {config}"
+        raise ValueError(msg)
+    checked = [_samples(s) for s in sets]
+    if previous is not None and len(previous) != len(checked):
+        msg = f"need one previous fit (or None) per set, got {len(previous)} for {len(checked)}"
+        raise ValueError(msg)
+    results: dict[int, Mixture] = {}
+    states: list[SweepFits | None] = [None] * len(checked)
+    # Each set is fitted cold, warm, or both ways keeping the better fit of each N.
+    plans: dict[_Plan, list[tuple[int, FloatArray, FloatArray]]] = {
+        "cold": [],
+        "warm": [],
+        "both": [],
+    }
+    for i, x in enumerate(checked):
+        values, counts = np.unique(x, return_counts=True)
+        if len(values) == 1:
+            one = Mixture(np.ones(1), x[:1].copy(), np.full(1, config.min_std), x.size)
+            results[i] = Mixture(one.weights, one.means, one.stds, x.size, (bic(x, one),))
+            continue
+        plan = _plan(x.size, len(values), previous[i] if previous else None, config)
+        plans[plan].append((i, values, counts.astype(np.float64)))
+    for plan, reduced in plans.items():
+        for group in _groups(reduced):
+            rows = group.index.tolist()
+            earlier = [f for f in (previous[i] for i in rows) if f is not None] if previous else []
+            sweeps = _fit_planned(plan, group, earlier, config)
+            if plan == "warm":
+                cold_n = [f.cold_n for f in earlier]
+            else:
+                cold_n = group.n.astype(int).tolist()
+            for i, found in zip(rows, _results(group, sweeps, cold_n, config), strict=True):
+                results[i], states[i] = found
+    return [results[i] for i in range(len(checked))], states
+
+
+_Plan = Literal["cold", "warm", "both"]
+
+
+def _plan(n: int, distinct: int, before: SweepFits | None, config: MixtureConfig) -> _Plan:
+    """How a set of ``n`` samples, ``distinct`` values, fitted as ``before``, is fitted."""
+    if before is None or before.tried != min(config.max_components, distinct):
+        return "cold"
+    if n >= _COLD_BELOW and n < _REFIT_GROWTH * before.cold_n:
+        return "warm"
+    return "both"
+
+
+def _fit_planned(
+    plan: _Plan, group: _Group, earlier: Sequence[SweepFits], config: MixtureConfig
+) -> list[_Sweep]:
+    """Every N's fit of the sets of ``group``, as ``plan`` says."""
+    if plan == "cold":
+        return _fit_group(group, config)
+    if plan == "warm":
+        return _fit_group_warm(group, earlier, config)
+    cold, warm = _fit_group(group, config), _fit_group_warm(group, earlier, config)
+    return [_better(a, b) for a, b in zip(cold, warm, strict=True)]
+
+
+def _better(a: _Sweep, b: _Sweep) -> _Sweep:
+    """Per set, the fit of lower BIC of two sweeps of the same N and sets (a on a tie)."""
+    take = b.bic < a.bic
+    params = tuple(
+        np.where(take[:, None], pb, pa) for pa, pb in zip(a.params, b.params, strict=True)
+    )
+    return _Sweep(
+        a.first,
+        (params[0], params[1], params[2]),
+        np.where(take, b.converged, a.converged),
+        np.minimum(a.bic, b.bic),
+    )
+
+
+def fit_mixtures(
+    sets: Sequence[NDArray[np.float64]], config: MixtureConfig | None = None
+) -> list[Mixture]:
+    """Fit a 1-D GMM to each sample set, cold, as :func:`fit_sweeps` does (a fitter).
 
     >>> one, two = fit_mixtures([np.array([2.0, 2.0]), np.repeat([0.0, 5.0], [3, 1])])
     >>> one.means.tolist(), one.stds.tolist(), len(one.bic)
@@ -566,25 +765,7 @@ def fit_mixtures(
         ValueError: A set is empty or holds a non-finite value, or ``config`` has no
             positive floor or no component to try.
     """
-    config = config or MixtureConfig()
-    if not config.min_std > 0 or config.max_components < 1:
-        msg = f"need min_std > 0 and max_components >= 1, got {config}"
-        raise ValueError(msg)
-    checked = [_samples(s) for s in sets]
-    results: dict[int, Mixture] = {}
-    reduced = []
-    for i, x in enumerate(checked):
-        values, counts = np.unique(x, return_counts=True)
-        if len(values) == 1:
-            one = Mixture(np.ones(1), x[:1].copy(), np.full(1, config.min_std), x.size)
-            results[i] = Mixture(one.weights, one.means, one.stds, x.size, (bic(x, one),))
-        else:
-            reduced.append((i, values, counts.astype(np.float64)))
-    for group in _groups(reduced):
-        sweeps = _fit_group(group, config)
-        for row, i in enumerate(group.index.tolist()):
-            results[i] = _chosen(checked[i], group, row, sweeps)
-    return [results[i] for i in range(len(checked))]
+    return fit_sweeps(sets, config)[0]
 
 
 def fit_mixture_batched(

@@ -24,10 +24,12 @@ computed here.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Final
 
 import numpy as np
-from scipy.stats import norm
+from numpy.typing import NDArray
+from scipy.special import ndtr
 
 from pipeline.model.allen import (
     KEYPOINTS,
@@ -36,6 +38,7 @@ from pipeline.model.allen import (
     PointRelation,
     Relation,
     converse,
+    mirror,
     point_conditions,
 )
 from pipeline.model.apkm import PairModel
@@ -45,6 +48,7 @@ __all__ = [
     "BASE_RELATIONS",
     "DEFAULT_EPSILON",
     "allen_degrees",
+    "allen_degrees_of",
     "check_epsilon",
     "point_degrees",
 ]
@@ -86,24 +90,80 @@ def point_degrees(m: Mixture, eps: float = DEFAULT_EPSILON) -> dict[PointRelatio
     Raises:
         ValueError: ``eps`` is negative or NaN.
     """
+    before, equals, after = _point_degrees_of([m], eps)[0]
+    return {"before": float(before), "equals": float(equals), "after": float(after)}
+
+
+def _point_degrees_of(mixtures: Sequence[Mixture], eps: float) -> NDArray[np.float64]:
+    """(n, 3) degrees of n GMMs to before, equals and after, as :func:`point_degrees`.
+
+    All the components go through one vectorised CDF, which is what makes scoring every
+    step of a learning scenario affordable.
+    """
     check_epsilon(eps)
-    outside = np.abs(m.means) > eps
-    weights, means, stds = m.weights[outside], m.means[outside], m.stds[outside]
-    # Mass of each kept Gaussian below -eps and above eps; sf is the upper tail computed
-    # directly, which keeps its precision where 1 - cdf would cancel.
-    below = norm.cdf((-eps - means) / stds)
-    above = norm.sf((eps - means) / stds)
-    before = float(np.sum(weights * below))
-    after = float(np.sum(weights * above))
+    if not mixtures:
+        return np.zeros((0, 3))
+    weights = np.concatenate([m.weights for m in mixtures])
+    means = np.concatenate([m.means for m in mixtures])
+    stds = np.concatenate([m.stds for m in mixtures])
+    owner = np.repeat(np.arange(len(mixtures)), [m.components for m in mixtures])
+    kept = np.where(np.abs(means) > eps, weights, 0.0)
+    # Mass of each kept Gaussian below -eps and above eps. ndtr is the standard normal
+    # CDF as a bare ufunc (scipy.stats.norm spends 20x as long checking arguments); the
+    # upper tail is ndtr of the negated bound, which keeps its precision where 1 - cdf
+    # would cancel.
+    before = np.bincount(owner, kept * ndtr((-eps - means) / stds), len(mixtures))
+    after = np.bincount(owner, kept * ndtr((means - eps) / stds), len(mixtures))
     # Weights summing to 1 only up to rounding could push a degree a few ulps past 1.
-    before, after = min(before, 1.0), min(after, 1.0)
-    return {"before": before, "equals": max(0.0, 1.0 - before - after), "after": after}
+    before, after = np.minimum(before, 1.0), np.minimum(after, 1.0)
+    return np.stack([before, np.maximum(0.0, 1.0 - before - after), after], axis=1)
 
 
-def _conjunction(points: dict[Keypoints, dict[PointRelation, float]], relation: Relation) -> float:
-    """Łukasiewicz weak conjunction (min) of the four point conditions of ``relation``."""
-    conditions = point_conditions(relation)
-    return min(points[k][conditions[k]] for k in KEYPOINTS)
+# Row r of _CONDITIONS: the point relation (0 before, 1 equals, 2 after) each keypoint
+# (KEYPOINTS order) must have for the base relation r, read on the pair itself or, for
+# an inverse relation, on the mirrored pair.
+_POINT_INDEX: Final[dict[PointRelation, int]] = {"before": 0, "equals": 1, "after": 2}
+_KEY_INDEX: Final[dict[Keypoints, int]] = {k: i for i, k in enumerate(KEYPOINTS)}
+
+
+def _condition_table() -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+    codes = np.zeros((len(RELATIONS), len(KEYPOINTS)), dtype=np.intp)
+    on_mirror = np.zeros(len(RELATIONS), dtype=bool)
+    for i, r in enumerate(RELATIONS):
+        base = r if r in BASE_RELATIONS else converse(r)
+        on_mirror[i] = base != r
+        conditions = point_conditions(base)
+        codes[i] = [_POINT_INDEX[conditions[k]] for k in KEYPOINTS]
+    return codes, on_mirror
+
+
+_CONDITIONS, _ON_MIRROR = _condition_table()
+# The mirrored pair's point degrees, from the pair's: keypoints se and es swap (allen's
+# mirror) and negating every GMM swaps before and after.
+_MIRROR_KEYS: Final = np.array([_KEY_INDEX[mirror(k)] for k in KEYPOINTS])
+_FLIPPED: Final = np.array([2, 1, 0])
+
+
+def allen_degrees_of(
+    pairs: Sequence[PairModel], eps: float = DEFAULT_EPSILON
+) -> NDArray[np.float64]:
+    """Return the degrees of many pairs to the 13 relations, (P, 13) in RELATIONS order.
+
+    Each value is the one :func:`allen_degrees` defines, for all pairs at once. The
+    mirrored pair's point degrees are read off the pair's own, se and es swapped and
+    before and after swapped (:func:`allen_degrees` explains why): that changes no
+    number beyond the order of a sum.
+
+    Raises:
+        ValueError: ``eps`` is negative or NaN.
+    """
+    degrees = _point_degrees_of([p.mixtures[k] for p in pairs for k in KEYPOINTS], eps)
+    points = degrees.reshape(len(pairs), len(KEYPOINTS), 3)
+    mirrored = points[:, _MIRROR_KEYS][:, :, _FLIPPED]
+    keys = np.arange(len(KEYPOINTS))
+    direct: NDArray[np.float64] = points[:, keys, _CONDITIONS].min(axis=2)  # (P, 13)
+    inverse: NDArray[np.float64] = mirrored[:, keys, _CONDITIONS].min(axis=2)
+    return np.where(_ON_MIRROR[None, :], inverse, direct)
 
 
 def allen_degrees(pair: PairModel, eps: float = DEFAULT_EPSILON) -> dict[Relation, float]:
@@ -138,13 +198,5 @@ def allen_degrees(pair: PairModel, eps: float = DEFAULT_EPSILON) -> dict[Relatio
     Raises:
         ValueError: ``eps`` is negative or NaN.
     """
-    direct = {k: point_degrees(pair.mixtures[k], eps) for k in KEYPOINTS}
-    mirrored_pair = pair.mirrored()
-    mirrored = {k: point_degrees(mirrored_pair.mixtures[k], eps) for k in KEYPOINTS}
-    degrees: dict[Relation, float] = {}
-    for r in RELATIONS:
-        if r in BASE_RELATIONS:
-            degrees[r] = _conjunction(direct, r)
-        else:
-            degrees[r] = _conjunction(mirrored, converse(r))
-    return degrees
+    row = allen_degrees_of([pair], eps)[0]
+    return {r: float(d) for r, d in zip(RELATIONS, row, strict=True)}

@@ -24,12 +24,13 @@ from __future__ import annotations
 
 import dataclasses
 from collections import deque
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from functools import lru_cache
 from typing import Any, Final
 
 import networkx as nx
 import numpy as np
+from numpy.typing import NDArray
 
 from pipeline.model.allen import (
     ALL,
@@ -46,7 +47,7 @@ from pipeline.model.allen import (
 )
 from pipeline.model.apkm import APKM, PairModel
 from pipeline.model.constraints import SSTTC, STTC, Dropped, Method, PairDegrees, TaskConstraints
-from pipeline.model.fuzzy import DEFAULT_EPSILON, allen_degrees, check_epsilon
+from pipeline.model.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
 from pipeline.model.mixture import Mixture
 
 __all__ = [
@@ -56,9 +57,11 @@ __all__ = [
     "assign_sttcs",
     "find_ssttcs",
     "find_subtasks",
+    "frequencies",
     "infer_constraints",
     "pair_degrees",
     "path_consistent",
+    "relation_counts",
     "select_component",
     "subtask_precedences",
     "symbolic_degrees",
@@ -121,13 +124,31 @@ def symbolic_degrees(pair: PairModel, eps: float = DEFAULT_EPSILON) -> dict[Rela
     Raises:
         ValueError: ``eps`` is negative or NaN.
     """
+    return frequencies(relation_counts(pair.samples, eps))
+
+
+def relation_counts(
+    samples: Mapping[Keypoints, NDArray[np.float64]], eps: float = DEFAULT_EPSILON
+) -> NDArray[np.int64]:
+    """(13,) how many rows of aligned samples each crisp relation holds on, RELATIONS order.
+
+    Counts add up over demonstrations, so a learner that adds one demonstration at a
+    time classifies only its rows (:mod:`pipeline.model.learning`).
+
+    Raises:
+        ValueError: ``eps`` is negative or NaN.
+    """
     check_epsilon(eps)
-    codes = np.zeros(pair.n, dtype=np.int64)
+    codes = np.zeros(len(samples["ss"]), dtype=np.int64)
     for k in KEYPOINTS:
-        d = np.asarray(pair.samples[k], dtype=np.float64)
+        d = np.asarray(samples[k], dtype=np.float64)
         codes = 3 * codes + np.where(np.abs(d) <= eps, 1, np.where(d < 0.0, 0, 2))
     found = _ROW_RELATION[codes]
-    counts = np.bincount(found[found >= 0], minlength=len(RELATIONS))
+    return np.bincount(found[found >= 0], minlength=len(RELATIONS)).astype(np.int64)
+
+
+def frequencies(counts: NDArray[np.int64]) -> dict[Relation, float]:
+    """Each relation's share of ``counts`` (all 0 if there are none): symbolic degrees."""
     total = int(counts.sum())
     return {r: (int(counts[i]) / total if total else 0.0) for i, r in enumerate(RELATIONS)}
 
@@ -141,85 +162,106 @@ def pair_degrees(
         ValueError: ``method`` is unknown or ``epsilon`` is negative.
     """
     check_epsilon(epsilon)
-    if method not in _DEGREES:
+    if method not in _METHODS:
         msg = f"unknown inference method {method!r}; expected 'apkm' or 'symbolic'"
         raise ValueError(msg)
-    degrees = _DEGREES[method]
+    pairs = sorted(apkm.pairs)
+    if method == "apkm":
+        rows = allen_degrees_of([apkm.pairs[p] for p in pairs], epsilon)
+        return tuple(
+            PairDegrees(a1, a2, dict(zip(RELATIONS, row.tolist(), strict=True)))
+            for (a1, a2), row in zip(pairs, rows, strict=True)
+        )
     return tuple(
-        PairDegrees(a1, a2, degrees(apkm.pairs[a1, a2], epsilon)) for a1, a2 in sorted(apkm.pairs)
+        PairDegrees(a1, a2, symbolic_degrees(apkm.pairs[a1, a2], epsilon)) for a1, a2 in pairs
     )
 
 
-_DEGREES: Final[dict[str, Callable[[PairModel, float], dict[Relation, float]]]] = {
-    "apkm": allen_degrees,
-    "symbolic": symbolic_degrees,
-}
+_METHODS: Final = ("apkm", "symbolic")
+
+
+_NO_SUPPORT: Final[frozenset[int]] = frozenset()
 
 
 class _Network:
-    """Relation masks on ordered action pairs (absent = ALL), kept path-consistent.
+    """Relation masks on ordered action pairs (unconstrained = ALL), kept path-consistent.
 
     Each narrowed edge also records its *support*: the tags of the constraints whose
     propagation narrowed it. An edge that becomes empty is explained by its support and
     that of the two edges it was composed from.
+
+    Cells are kept in flat lists indexed by node numbers, and a constraint that fails
+    is undone from a journal of the cells it changed: the greedy assignment tries
+    every candidate, and copying the network for each try cost more than the
+    propagation itself.
     """
 
     def __init__(self, nodes: Iterable[str]) -> None:
         self.nodes = tuple(sorted(set(nodes)))
-        self.masks: dict[tuple[str, str], int] = {}
-        self.support: dict[tuple[str, str], frozenset[int]] = {}
+        self.index = {a: i for i, a in enumerate(self.nodes)}
+        size = len(self.nodes) ** 2
+        self.masks = [ALL] * size
+        self.support = [_NO_SUPPORT] * size
 
-    def copy(self) -> _Network:
-        other = _Network(())
-        other.nodes, other.masks, other.support = self.nodes, dict(self.masks), dict(self.support)
-        return other
+    def _set(self, i: int, j: int, m: int, support: frozenset[int], journal: list[Any]) -> None:
+        n = len(self.nodes)
+        for cell, value in ((i * n + j, m), (j * n + i, _converse(m))):
+            journal.append((cell, self.masks[cell], self.support[cell]))
+            self.masks[cell], self.support[cell] = value, support
 
-    def mask(self, x: str, y: str) -> int:
-        return self.masks.get((x, y), ALL)
-
-    def _support(self, x: str, y: str) -> frozenset[int]:
-        return self.support.get((x, y), frozenset())
-
-    def _set(self, x: str, y: str, m: int, support: frozenset[int]) -> None:
-        self.masks[x, y], self.masks[y, x] = m, _converse(m)
-        self.support[x, y] = self.support[y, x] = support
+    def _undo(self, journal: list[Any]) -> None:
+        for cell, m, support in reversed(journal):
+            self.masks[cell], self.support[cell] = m, support
 
     def constrain(self, x: str, y: str, m: int, tag: int) -> frozenset[int] | None:
         """Intersect (x, y) with mask ``m`` and propagate (PC-2 from that edge alone).
 
         Incremental: the network is path-consistent before, so only triangles through a
         narrowed edge can narrow further. Returns ``None`` if the network stays
-        path-consistent, else the tags that emptied an edge; the network is then left
-        half-propagated, so callers work on a :meth:`copy`.
+        path-consistent; else the tags that emptied an edge, and the network is left as
+        it was before the call.
         """
-        old = self.mask(x, y)
-        new = old & m
-        support = self._support(x, y) | {tag}
+        n, masks, support = len(self.nodes), self.masks, self.support
+        i, j = self.index[x], self.index[y]
+        new = masks[i * n + j] & m
         if new == 0:
-            return support
-        if new == old:
+            return support[i * n + j] | {tag}
+        if new == masks[i * n + j]:
             return None
-        self._set(x, y, new, support)
-        queue, queued = deque([(x, y)]), {frozenset((x, y))}
+        journal: list[Any] = []
+        self._set(i, j, new, support[i * n + j] | {tag}, journal)
+        emptied = self._propagate(i, j, journal)
+        if emptied is not None:
+            self._undo(journal)
+        return emptied
+
+    def _propagate(self, i: int, j: int, journal: list[Any]) -> frozenset[int] | None:
+        """PC-2 from the narrowed edge (i, j); the support of an emptied edge, if any."""
+        n, masks, support = len(self.nodes), self.masks, self.support
+        queue, queued = deque([(i, j)]), {(i, j)}
         while queue:
-            x, y = queue.popleft()
-            queued.discard(frozenset((x, y)))
-            for k in self.nodes:
-                if k in {x, y}:
+            i, j = queue.popleft()
+            queued.discard((i, j))
+            for k in range(n):
+                if k in {i, j}:
                     continue
-                # The two triangles through (x, y): (x, k) via y and (k, y) via x.
-                for p, mid, q in ((x, y, k), (k, x, y)):
-                    old = self.mask(p, q)
-                    new = old & _compose(self.mask(p, mid), self.mask(mid, q))
+                # The two triangles through (i, j): (i, k) via j and (k, j) via i. A
+                # composition with an unconstrained edge is unconstrained: no change.
+                for p, mid, q in ((i, j, k), (k, i, j)):
+                    left, right = masks[p * n + mid], masks[mid * n + q]
+                    if ALL in {left, right}:
+                        continue
+                    old = masks[p * n + q]
+                    new = old & _compose(left, right)
                     if new == old:
                         continue
-                    support = self._support(p, q) | self._support(p, mid) | self._support(mid, q)
+                    why = support[p * n + q] | support[p * n + mid] | support[mid * n + q]
                     if new == 0:
-                        return support
-                    self._set(p, q, new, support)
-                    if frozenset((p, q)) not in queued:
+                        return why
+                    self._set(p, q, new, why, journal)
+                    if (p, q) not in queued and (q, p) not in queued:
                         queue.append((p, q))
-                        queued.add(frozenset((p, q)))
+                        queued.add((p, q))
         return None
 
 
@@ -308,11 +350,9 @@ def assign_sttcs(
     chosen: list[STTC] = []
     dropped: list[Dropped] = []
     for candidate in _candidates(degrees, tau):
-        trial = network.copy()
         tag = len(chosen)  # the tag it gets if kept; the chosen ones have 0 .. tag - 1
-        conflict = trial.constrain(candidate.a1, candidate.a2, mask([candidate.relation]), tag)
+        conflict = network.constrain(candidate.a1, candidate.a2, mask([candidate.relation]), tag)
         if conflict is None:
-            network = trial
             chosen.append(candidate)
             continue
         culprits = tuple(chosen[i] for i in sorted(conflict - {tag}))

@@ -22,7 +22,7 @@ of actions, so that subtask numbering does not matter.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Final, Literal
 
@@ -194,7 +194,9 @@ def _transitive(pairs: _Order) -> _Order:
         closed |= more
 
 
-def score(model: TaskConstraints, truth: Truth) -> Score:
+def score(
+    model: TaskConstraints, truth: Truth, *, closure: Mapping[tuple[str, str], int] | None = None
+) -> Score:
     """Score the STTCs, subtasks and subtask precedences of ``model`` against ``truth``.
 
     Subtasks are compared over the actions the truth knows (``truth.actions``): each
@@ -202,6 +204,9 @@ def score(model: TaskConstraints, truth: Truth) -> Score:
     compared as relations between those action sets, after transitive closure on both
     sides: "S1 before S2 before S3" is the same order whether or not "S1 before S3" is
     stated too (the truth of a synthetic task lists it, a hand-written truth may not).
+
+    ``closure`` is the truth's :func:`truth_closure`, for callers that score many models
+    against one truth; it is computed when not given.
 
     Raises:
         InfeasibleError: The truth's STTCs contradict each other.
@@ -215,7 +220,8 @@ def score(model: TaskConstraints, truth: Truth) -> Score:
     hits = [t for t in inferred if (t[0], t[2]) in ambiguous and (t[0], t[2]) not in wanted]
     fp = set(inferred) - set(tp) - set(hits)
     fn = [(a1, r, a2) for (a1, a2), r in wanted.items() if (a1, r, a2) not in inferred]
-    closure = truth_closure(truth.actions, [(a1, r, a2) for (a1, a2), r in wanted.items()])
+    if closure is None:
+        closure = truth_closure(truth.actions, [(a1, r, a2) for (a1, a2), r in wanted.items()])
     entailed = [t for t in fp if closure.get((t[0], t[2])) == mask([t[1]])]
 
     known = set(truth.actions)

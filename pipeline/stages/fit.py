@@ -18,13 +18,23 @@ from pipeline.errors import InputError, UsageError
 from pipeline.io.apkm import write_apkm
 from pipeline.io.digest import sha256_of
 from pipeline.io.keypoints import read_keypoints
-from pipeline.model.apkm import APKM, fit_apkm, pair_count
+from pipeline.model.apkm import APKM, Mapper, fit_apkm, pair_count
 from pipeline.model.batched_mixture import fit_mixtures
 from pipeline.model.mixture import DEFAULT_MIN_STD, BatchFitter, MixtureConfig, fit_each
 from pipeline.model.timebase import NS_PER_S
+from pipeline.stages.parallel import default_jobs, parallel_map
 from pipeline.stages.progress import progress_bar
 
-__all__ = ["DEFAULT_IGNORE", "FITTERS", "FitOptions", "FitResult", "Fitter", "fit", "fit_table"]
+__all__ = [
+    "DEFAULT_IGNORE",
+    "FITTERS",
+    "FitOptions",
+    "FitResult",
+    "Fitter",
+    "default_fit_jobs",
+    "fit",
+    "fit_table",
+]
 
 DEFAULT_IGNORE: Final = ("idle", "unknown")
 Fitter = Literal["sklearn", "batched"]
@@ -41,15 +51,19 @@ class FitOptions:
         min_std: Variance floor of the GMMs as a standard deviation, seconds.
         max_components: Largest number of GMM components tried.
         seed: Seed of the GMM initialisation (scikit-learn's k-means).
-        fitter: ``sklearn`` (the reference) or ``batched`` (numpy EM over all sets at
-            once, :mod:`pipeline.model.batched_mixture`).
+        fitter: ``batched`` (numpy EM over all sets at once,
+            :mod:`pipeline.model.batched_mixture`, the default) or ``sklearn`` (the
+            reference).
+
+    How the fit is run (``jobs``, ``scheduler``) is no parameter of the model: it is an
+    argument of :func:`fit` and :func:`fit_table`, and is not recorded in ``apkm.json``.
     """
 
     ignore: tuple[str, ...] = DEFAULT_IGNORE
     min_std: float = DEFAULT_MIN_STD
     max_components: int = 10
     seed: int = 0
-    fitter: Fitter = "sklearn"
+    fitter: Fitter = "batched"
 
     def mixture_config(self) -> MixtureConfig:
         """The GMM parameters these options give."""
@@ -86,21 +100,48 @@ def _kept(table: pd.DataFrame, ignore: Sequence[str]) -> pd.DataFrame:
     return table[~(table["verb"].isin(ignored) | table["action"].isin(ignored))]
 
 
-def fit_table(
+def fit_table(  # noqa: PLR0913 - keyword-only execution settings
     table: pd.DataFrame,
     options: FitOptions | None = None,
     on_pair: Callable[[], None] | None = None,
     source: Path | str = "<DataFrame>",
+    *,
+    jobs: int | None = None,
+    scheduler: str | None = None,
 ) -> APKM:
     """Fit the APKM of a keypoint table (columns of ``schemas/keypoints.schema.json``).
 
     Times are taken from each demonstration's first start, in integer nanoseconds,
     before they become float seconds: epoch nanoseconds do not fit a float exactly.
+    The pairs are fitted in ``jobs`` worker processes (default: see :func:`default_fit_jobs`),
+    or on the Dask scheduler at ``scheduler``; the result is the same either way.
 
     Raises:
         InputError: Fewer than two actions are left to pair (naming ``source``).
+        UsageError: An option is out of range, or the scheduler cannot be reached.
     """
     options = options or FitOptions()
+    mapper = parallel_map(default_fit_jobs(options) if jobs is None else jobs, scheduler)
+    return _fit_table(table, options, on_pair, source, mapper)
+
+
+def default_fit_jobs(options: FitOptions) -> int:
+    """Worker processes a fit uses unless told: every core for scikit-learn, else 1.
+
+    The batched fitter's EM takes under a second for the motor benchmark's 190 pairs,
+    less than a spawned worker takes to import the package (about 2 s), so more
+    processes only slow it down; scikit-learn's loop takes tens of seconds.
+    """
+    return default_jobs() if options.fitter == "sklearn" else 1
+
+
+def _fit_table(
+    table: pd.DataFrame,
+    options: FitOptions,
+    on_pair: Callable[[], None] | None,
+    source: Path | str,
+    mapper: Mapper,
+) -> APKM:
     _check(options)
     kept = _kept(table, options.ignore)
     actions = kept["action"].nunique()
@@ -121,6 +162,7 @@ def fit_table(
         config=options.mixture_config(),
         fitter=FITTERS[options.fitter],
         on_pair=on_pair,
+        map=mapper,
     )
     parameters = {
         "mixture": options.mixture_config(),
@@ -130,27 +172,34 @@ def fit_table(
     return APKM(apkm.actions, apkm.pairs, apkm.durations, parameters)
 
 
-def fit(
+def fit(  # noqa: PLR0913 - keyword-only execution settings
     keypoints: Path | str,
     output: Path | str,
     options: FitOptions | None = None,
     *,
     show_progress: bool = True,
+    jobs: int | None = None,
+    scheduler: str | None = None,
 ) -> FitResult:
     """Fit the APKM of the keypoint table in ``keypoints`` and write it to ``output``.
 
+    ``jobs`` worker processes fit the pairs (default: :func:`default_fit_jobs`), or the
+    workers of the Dask scheduler at ``scheduler`` (``tcp://host:port``); ``apkm.json``
+    is the same.
+
     Raises:
         InputError: The table cannot be read, or has no two actions left to pair.
-        UsageError: An option is out of range.
+        UsageError: An option is out of range, or the scheduler cannot be reached.
         OutputError: The output cannot be written.
     """
     options = options or FitOptions()
     _check(options)
+    mapper = parallel_map(default_fit_jobs(options) if jobs is None else jobs, scheduler)
     keypoints, output = Path(keypoints), Path(output)
     table = read_keypoints(keypoints)
     actions = set(_kept(table, options.ignore)["action"])
     with progress_bar() as progress:
         task = progress.add_task("fit", total=pair_count(actions), visible=show_progress)
-        apkm = fit_table(table, options, on_pair=lambda: progress.advance(task), source=keypoints)
+        apkm = _fit_table(table, options, lambda: progress.advance(task), keypoints, mapper)
     write_apkm(apkm, output, {"path": str(keypoints), "sha256": sha256_of(keypoints)})
     return FitResult(output, len(apkm.actions), len(apkm.pairs), int(table["demo_id"].nunique()))

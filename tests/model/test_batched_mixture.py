@@ -144,9 +144,10 @@ def test_every_fit_is_a_valid_sorted_mixture_with_its_bic_sweep(compared: Compar
         assert np.all(m.weights > 0)
         assert np.all(m.stds >= config.min_std * (1 - 1e-12))
         assert np.all(np.diff(m.means) >= 0)
-        # The chosen model's BIC is mixture.bic's, and the least of the sweep.
-        assert m.bic[m.components - 1] == bic(x, m)
-        assert min(m.bic) == pytest.approx(m.bic[m.components - 1], rel=1e-9)
+        # The chosen model's BIC is mixture.bic's (up to rounding: the batch sums over
+        # centred distinct values), and the least of the sweep.
+        assert m.bic[m.components - 1] == pytest.approx(bic(x, m), rel=1e-9, abs=1e-9)
+        assert min(m.bic) == m.bic[m.components - 1]
 
 
 def test_one_distinct_value_gives_one_floor_wide_component_there() -> None:

@@ -1,0 +1,328 @@
+"""Learning scenarios: the paper's evaluation, demonstrations added one at a time.
+
+The paper evaluates how fast each method learns: a scenario is a random order of D
+demonstrations of a dataset, added one by one; after each, the model of those seen so
+far is fitted, its STTCs, subtasks and precedences inferred, and the result scored
+against the truth (DESIGN.md, "Learning scenarios"), for the APKM method and for the
+pure-symbolic baseline.
+
+Refitting from scratch at every step would redo almost all the work of the step
+before, so :class:`Learner` keeps what a new demonstration does not change:
+
+- the keypoint differences of each demonstration are computed once
+  (:func:`prepare`), and a pair's sample sets grow by the new demonstration's block;
+- a pair the new demonstration does not hold keeps its mixtures and its degrees;
+- the GMMs of a pair that grew start their EM from the previous step's fits
+  (:func:`~pipeline.model.batched_mixture.fit_sweeps`, warm starts), unless
+  ``warm_start`` is off or a reference fitter (scikit-learn) is chosen, which fits
+  every set cold as ``ttm-pipe fit`` does.
+
+Every step's inference is the one of :func:`~pipeline.model.inference.infer_constraints`
+(degrees, greedy path-consistent STTCs, subtasks), without the SSTTCs, which are not
+scored.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pipeline.model.allen import KEYPOINTS, RELATIONS, Keypoints, Relation
+from pipeline.model.apkm import PairModel, keypoint_differences
+from pipeline.model.batched_mixture import SweepFits, fit_sweeps
+from pipeline.model.constraints import Method, PairDegrees, TaskConstraints
+from pipeline.model.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
+from pipeline.model.inference import (
+    DEFAULT_TAU,
+    assign_sttcs,
+    find_subtasks,
+    frequencies,
+    relation_counts,
+)
+from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig
+from pipeline.model.scoring import Score, score, truth_closure
+from pipeline.model.truth import Truth, normalise
+
+__all__ = [
+    "METHODS",
+    "Learner",
+    "LearningConfig",
+    "Prepared",
+    "StepResult",
+    "prepare",
+    "run_scenario",
+    "scenario_order",
+]
+
+METHODS: Final[tuple[Method, ...]] = ("apkm", "symbolic")
+
+Pair = tuple[str, str]
+
+
+@dataclass(frozen=True, slots=True)
+class Prepared:
+    """A dataset's keypoint differences, cut per demonstration.
+
+    Attributes:
+        demos: Demonstration ids, sorted; scenarios index into them.
+        blocks: Per demonstration, (a1, a2) with a1 < a2 -> (4, m) differences in
+            :data:`~pipeline.model.allen.KEYPOINTS` order, m its observation pairs.
+        actions: Per demonstration, the actions it holds.
+    """
+
+    demos: tuple[str, ...]
+    blocks: tuple[dict[Pair, NDArray[np.float64]], ...]
+    actions: tuple[frozenset[str], ...]
+
+
+def prepare(
+    demo: Sequence[str],
+    action: Sequence[str],
+    start: NDArray[np.float64],
+    end: NDArray[np.float64],
+) -> Prepared:
+    """Cut observations (arrays as in :func:`~pipeline.model.apkm.keypoint_differences`).
+
+    >>> p = prepare(["d", "d", "e"], ["a", "b", "a"], np.zeros(3), np.ones(3))
+    >>> p.demos, p.blocks[0][("a", "b")].tolist(), p.blocks[1]
+    (('d', 'e'), [[0.0], [-1.0], [1.0], [0.0]], {})
+    """
+    demos = np.asarray(demo)
+    actions = np.asarray(action)
+    ids = tuple(sorted(set(demos.tolist())))
+    blocks, held = [], []
+    for d in ids:
+        rows = np.flatnonzero(demos == d)
+        picked = actions[rows].tolist()
+        differences = keypoint_differences([d] * len(rows), picked, start[rows], end[rows])
+        blocks.append({p: np.stack([s[k] for k in KEYPOINTS]) for p, s in differences.items()})
+        held.append(frozenset(picked))
+    return Prepared(ids, tuple(blocks), tuple(held))
+
+
+def scenario_order(available: int, demos: int, seed: int, scenario: int) -> tuple[int, ...]:
+    """The demonstrations of scenario ``scenario``: ``demos`` of ``available``, in order.
+
+    Each scenario draws from its own stream, seeded by (seed, scenario), so a scenario
+    is the same whether it runs alone, in another process or among more scenarios.
+
+    >>> scenario_order(5, 3, seed=0, scenario=0) == scenario_order(5, 3, 0, 0)
+    True
+    >>> sorted(scenario_order(5, 5, 0, 1))
+    [0, 1, 2, 3, 4]
+    """
+    if not 1 <= demos <= available:
+        msg = f"a scenario needs 1 to {available} demonstrations, got {demos}"
+        raise ValueError(msg)
+    rng = np.random.default_rng([seed, scenario])
+    return tuple(int(i) for i in rng.permutation(available)[:demos])
+
+
+@dataclass(frozen=True, slots=True)
+class LearningConfig:
+    """How each step learns.
+
+    Attributes:
+        mixture: The GMMs' BIC sweep.
+        epsilon: Equality margin (s).
+        tau: Candidate threshold on degrees.
+        methods: The methods scored at each step.
+        warm_start: Start each grown set's EM from the previous step's fits.
+        fitter: ``None`` for the batched fitter; another fitter (such as scikit-learn's
+            :func:`~pipeline.model.mixture.fit_each`) fits every grown set cold.
+    """
+
+    mixture: MixtureConfig = field(default_factory=MixtureConfig)
+    epsilon: float = DEFAULT_EPSILON
+    tau: float = DEFAULT_TAU
+    methods: tuple[Method, ...] = METHODS
+    warm_start: bool = True
+    fitter: BatchFitter | None = None
+
+    def __post_init__(self) -> None:
+        """Reject parameters no step could use."""
+        check_epsilon(self.epsilon)
+        if not 0.0 <= self.tau <= 1.0:
+            msg = f"tau must be in [0, 1], got {self.tau}"
+            raise ValueError(msg)
+        unknown = [m for m in self.methods if m not in METHODS]
+        if unknown or not self.methods:
+            msg = f"methods must be some of {', '.join(METHODS)}, got {self.methods}"
+            raise ValueError(msg)
+
+
+@dataclass(frozen=True, slots=True)
+class StepResult:
+    """The score of one method after one step of a scenario.
+
+    Attributes:
+        scenario: The scenario's number.
+        step: Demonstrations learned from so far (1 ..).
+        demo: The demonstration added at this step.
+        method: ``apkm`` or ``symbolic``.
+        score: Against the truth.
+        sttcs: Number of STTCs inferred.
+    """
+
+    scenario: int
+    step: int
+    demo: str
+    method: Method
+    score: Score
+    sttcs: int
+
+    def metrics(self) -> dict[str, Any]:
+        """One flat row of plain values (the evaluation table's columns)."""
+        s = self.score
+        return {
+            "scenario": self.scenario,
+            "step": self.step,
+            "demo": self.demo,
+            "method": self.method,
+            "precision": s.precision,
+            "recall": s.recall,
+            "tp": s.tp,
+            "fp": s.fp,
+            "fn": s.fn,
+            "entailed_fp": len(s.entailed_fps),
+            "ambiguous_hits": len(s.ambiguous_hits),
+            "sttcs": self.sttcs,
+            "subtasks_correct": s.subtasks_correct,
+            "precedences_correct": s.precedences_correct,
+            "correct": s.correct_scenario,
+        }
+
+
+class Learner:
+    """The model of the demonstrations seen so far, grown one demonstration at a time.
+
+    >>> p = prepare(["d", "d"], ["a", "b"], np.array([0.0, 2.0]), np.array([1.0, 3.0]))
+    >>> learner = Learner(p, LearningConfig(methods=("symbolic",)))
+    >>> learner.add(0)
+    >>> [(c.a1, c.relation, c.a2) for c in learner.constraints("symbolic").sttcs]
+    [('a', 'before', 'b')]
+    """
+
+    def __init__(self, prepared: Prepared, config: LearningConfig | None = None) -> None:
+        """Start with no demonstration."""
+        self.prepared = prepared
+        self.config = config or LearningConfig()
+        self.actions: set[str] = set()
+        self._blocks: dict[Pair, list[NDArray[np.float64]]] = {}
+        self._mixtures: dict[Pair, list[Mixture]] = {}
+        self._fits: dict[Pair, list[SweepFits | None]] = {}
+        self._counts: dict[Pair, NDArray[np.int64]] = {}  # crisp relations, per pair
+        self._degrees: dict[Method, dict[Pair, dict[Relation, float]]] = {
+            m: {} for m in self.config.methods
+        }
+
+    def add(self, index: int) -> None:
+        """Learn from demonstration ``index`` of the prepared dataset as well."""
+        block = self.prepared.blocks[index]
+        self.actions |= self.prepared.actions[index]
+        grown = sorted(block)
+        for pair in grown:
+            self._blocks.setdefault(pair, []).append(block[pair])
+        samples = {pair: self._samples(pair) for pair in grown}
+        if "apkm" in self.config.methods and grown:
+            self._fit(grown, samples)
+        models = [
+            PairModel(*p, samples[p], self.mixtures(*p) if p in self._mixtures else {})
+            for p in grown
+        ]
+        if "apkm" in self._degrees:
+            rows = allen_degrees_of(models, self.config.epsilon)
+            for pair, row in zip(grown, rows.tolist(), strict=True):
+                self._degrees["apkm"][pair] = dict(zip(RELATIONS, row, strict=True))
+        if "symbolic" in self._degrees:
+            for pair in grown:
+                new_rows = dict(zip(KEYPOINTS, block[pair], strict=True))
+                counts = relation_counts(new_rows, self.config.epsilon)
+                if pair in self._counts:
+                    counts += self._counts[pair]
+                self._counts[pair] = counts
+                self._degrees["symbolic"][pair] = frequencies(counts)
+
+    def _samples(self, pair: Pair) -> dict[Keypoints, NDArray[np.float64]]:
+        blocks = self._blocks[pair]
+        if len(blocks) > 1:  # keep one array: the next step appends to it
+            blocks[:] = [np.concatenate(blocks, axis=1)]
+        return dict(zip(KEYPOINTS, blocks[0], strict=True))
+
+    def _fit(
+        self,
+        grown: Sequence[Pair],
+        samples: Mapping[Pair, Mapping[Keypoints, NDArray[np.float64]]],
+    ) -> None:
+        sets = [samples[pair][k] for pair in grown for k in KEYPOINTS]
+        config = self.config
+        if config.fitter is not None:
+            fitted = config.fitter(sets, config.mixture)
+            fits: list[SweepFits | None] = [None] * len(sets)
+        else:
+            previous = [f for pair in grown for f in self._fits.get(pair, [None] * 4)]
+            fitted, fits = fit_sweeps(
+                sets, config.mixture, previous if config.warm_start else None
+            )
+        for i, pair in enumerate(grown):
+            self._mixtures[pair] = fitted[4 * i : 4 * i + 4]
+            self._fits[pair] = fits[4 * i : 4 * i + 4]
+
+    def mixtures(self, a1: str, a2: str) -> dict[Keypoints, Mixture]:
+        """The GMMs of the pair (a1 < a2) so far (APKM method only)."""
+        return dict(zip(KEYPOINTS, self._mixtures[a1, a2], strict=True))
+
+    def constraints(self, method: Method) -> TaskConstraints:
+        """The STTCs, subtasks and precedences ``method`` infers now (no SSTTCs)."""
+        degrees = tuple(PairDegrees(*p, d) for p, d in sorted(self._degrees[method].items()))
+        sttcs, dropped = assign_sttcs(degrees, self.config.tau)
+        subtasks, precedences = find_subtasks(sorted(self.actions), sttcs)
+        parameters = {"epsilon": self.config.epsilon, "tau": self.config.tau, "method": method}
+        return TaskConstraints(
+            tuple(sorted(self.actions)),
+            degrees,
+            sttcs,
+            dropped,
+            subtasks,
+            precedences,
+            (),
+            parameters=parameters,
+        )
+
+
+def run_scenario(  # noqa: PLR0913 - the scenario's number and a progress hook, by keyword
+    prepared: Prepared,
+    order: Sequence[int],
+    truth: Truth,
+    config: LearningConfig | None = None,
+    *,
+    scenario: int = 0,
+    on_step: Callable[[], None] | None = None,
+) -> list[StepResult]:
+    """Add the demonstrations ``order`` one by one, scoring every method after each.
+
+    Returns:
+        Per step, per method (in ``config.methods`` order), the score.
+
+    Raises:
+        InfeasibleError: The truth's STTCs contradict each other.
+    """
+    config = config or LearningConfig()
+    learner = Learner(prepared, config)
+    wanted = [normalise(c.a1, c.relation, c.a2) for c in truth.sttcs]
+    closure = truth_closure(truth.actions, wanted)
+    results = []
+    for step, index in enumerate(order, start=1):
+        learner.add(index)
+        for method in config.methods:
+            model = learner.constraints(method)
+            result = score(model, truth, closure=closure)
+            demo = prepared.demos[index]
+            results.append(StepResult(scenario, step, demo, method, result, len(model.sttcs)))
+        if on_step is not None:
+            on_step()
+    return results
