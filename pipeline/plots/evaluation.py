@@ -1,0 +1,107 @@
+"""The evaluation's figures: learning curves over the steps of the learning scenarios.
+
+Both take the evaluation table (one row per scenario, step and method; the columns of
+:meth:`pipeline.model.learning.StepResult.metrics`), as the paper draws them:
+
+- :func:`learning_curve_figure`: mean precision and recall over the scenarios against
+  the number of demonstrations, with a band of one standard deviation, both methods on
+  one figure (the paper's figure on its synthetic dataset);
+- :func:`correct_scenarios_figure`: how many scenarios are correct learning scenarios
+  (subtasks and precedences right) against the number of demonstrations, both methods,
+  one panel per dataset (the paper's comparison of its two datasets).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import matplotlib as mpl
+
+mpl.use("Agg")  # files only
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+__all__ = ["correct_scenarios_figure", "curve_statistics", "learning_curve_figure"]
+
+_STYLE = {"apkm": "-", "symbolic": "--"}
+_LABEL = {"apkm": "APKM", "symbolic": "symbolic baseline"}
+_COLOUR = {"precision": "tab:blue", "recall": "tab:orange"}
+
+
+def curve_statistics(table: pd.DataFrame) -> pd.DataFrame:
+    """Per method and step: mean and std of precision and recall, and correct scenarios.
+
+    The standard deviation is the population one (ddof 0): with one scenario it is 0,
+    not undefined.
+
+    >>> t = pd.DataFrame(
+    ...     {
+    ...         "scenario": [0, 1],
+    ...         "step": [1, 1],
+    ...         "method": ["apkm"] * 2,
+    ...         "precision": [0.5, 1.0],
+    ...         "recall": [1.0, 1.0],
+    ...         "correct": [False, True],
+    ...     }
+    ... )
+    >>> row = curve_statistics(t).iloc[0]
+    >>> float(row["precision_mean"]), float(row["precision_std"]), int(row["correct"])
+    (0.75, 0.25, 1)
+    """
+    grouped = table.groupby(["method", "step"], sort=True)
+    stats = grouped.agg(
+        precision_mean=("precision", "mean"),
+        precision_std=("precision", lambda s: float(s.std(ddof=0))),
+        recall_mean=("recall", "mean"),
+        recall_std=("recall", lambda s: float(s.std(ddof=0))),
+        correct=("correct", "sum"),
+        scenarios=("scenario", "nunique"),
+    )
+    stats["correct"] = stats["correct"].astype(int)
+    return stats.reset_index()
+
+
+def learning_curve_figure(table: pd.DataFrame, title: str) -> Figure:
+    """Mean precision and recall +- one std against the number of demonstrations."""
+    stats = curve_statistics(table)
+    figure = Figure(figsize=(6.4, 4.0), layout="constrained")
+    ax = figure.subplots()
+    for method, rows in stats.groupby("method", sort=True):
+        style = _STYLE.get(str(method), ":")
+        for metric, colour in _COLOUR.items():
+            mean, std = rows[f"{metric}_mean"], rows[f"{metric}_std"]
+            label = f"{metric} ({_LABEL.get(str(method), method)})"
+            ax.plot(rows["step"], mean, style, color=colour, label=label)
+            ax.fill_between(rows["step"], mean - std, mean + std, color=colour, alpha=0.12)
+    scenarios = int(stats["scenarios"].max()) if len(stats) else 0
+    ax.set_title(f"{title}: {scenarios} learning scenarios (bands: one std)", fontsize=9)
+    ax.set_xlabel("demonstrations")
+    ax.set_ylim(0, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    return figure
+
+
+def correct_scenarios_figure(tables: Mapping[str, pd.DataFrame]) -> Figure:
+    """Correct learning scenarios against the number of demonstrations, per dataset."""
+    names = sorted(tables)
+    figure = Figure(figsize=(5.2 * max(1, len(names)), 3.8), layout="constrained")
+    axes = figure.subplots(1, max(1, len(names)), squeeze=False)[0]
+    for ax, name in zip(axes, names, strict=False):
+        stats = curve_statistics(tables[name])
+        for method, rows in stats.groupby("method", sort=True):
+            ax.plot(
+                rows["step"],
+                rows["correct"],
+                _STYLE.get(str(method), ":"),
+                color="tab:green" if method == "apkm" else "tab:gray",
+                label=_LABEL.get(str(method), str(method)),
+            )
+        scenarios = int(stats["scenarios"].max()) if len(stats) else 0
+        ax.set_title(f"{name}: correct learning scenarios of {scenarios}", fontsize=9)
+        ax.set_xlabel("demonstrations")
+        ax.set_ylim(0, max(1, scenarios) * 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    return figure

@@ -1,0 +1,80 @@
+"""The evaluation's figures draw the statistics of the table, computed by hand here."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.collections import PolyCollection
+
+from pipeline.plots.evaluation import (
+    correct_scenarios_figure,
+    curve_statistics,
+    learning_curve_figure,
+)
+
+
+def table() -> pd.DataFrame:
+    """Two scenarios x two steps x two methods with known values."""
+    rows = []
+    precision = {("apkm", 1): (0.5, 1.0), ("apkm", 2): (1.0, 1.0)}
+    precision |= {("symbolic", 1): (0.2, 0.4), ("symbolic", 2): (0.6, 0.8)}
+    for (method, step), values in precision.items():
+        for scenario, p in enumerate(values):
+            rows.append(
+                {
+                    "scenario": scenario,
+                    "step": step,
+                    "method": method,
+                    "precision": p,
+                    "recall": 1.0,
+                    "correct": (method == "apkm" and step == 2) or scenario == 1,
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def test_curve_statistics_are_the_hand_computed_means_stds_and_counts() -> None:
+    stats = curve_statistics(table()).set_index(["method", "step"])
+    assert stats.loc[("apkm", 1), "precision_mean"] == pytest.approx(0.75)
+    assert stats.loc[("apkm", 1), "precision_std"] == pytest.approx(0.25)
+    assert stats.loc[("symbolic", 2), "precision_mean"] == pytest.approx(0.7)
+    assert stats.loc[("symbolic", 2), "precision_std"] == pytest.approx(0.1)
+    assert stats.loc[("apkm", 2), "recall_std"] == 0.0
+    assert stats.loc[("apkm", 2), "correct"] == 2
+    assert stats.loc[("symbolic", 1), "correct"] == 1
+    assert set(stats["scenarios"]) == {2}
+
+
+def test_the_learning_curve_draws_the_means_and_one_std_bands() -> None:
+    figure = learning_curve_figure(table(), "pouring")
+    [ax] = figure.axes
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    assert set(lines) == {
+        "precision (APKM)",
+        "recall (APKM)",
+        "precision (symbolic baseline)",
+        "recall (symbolic baseline)",
+    }
+    assert np.asarray(lines["precision (APKM)"].get_ydata()).tolist() == [0.75, 1.0]
+    assert np.asarray(lines["precision (symbolic baseline)"].get_ydata()) == pytest.approx(
+        [0.3, 0.7]
+    )
+    bands = [c for c in ax.collections if isinstance(c, PolyCollection)]
+    assert len(bands) == 4
+    # The APKM precision band at step 1 spans mean -+ std = 0.5 .. 1.0.
+    ys = np.asarray(bands[0].get_paths()[0].vertices)[:, 1].tolist()
+    assert min(ys) == pytest.approx(0.5)
+    assert max(ys) == pytest.approx(1.0)
+    figure.savefig(io.BytesIO(), format="svg")
+
+
+def test_correct_scenarios_get_one_panel_per_dataset() -> None:
+    figure = correct_scenarios_figure({"motor": table(), "muesli": table()})
+    assert [ax.get_title().split(":")[0] for ax in figure.axes] == ["motor", "muesli"]
+    lines = {line.get_label(): line for line in figure.axes[0].get_lines()}
+    assert np.asarray(lines["APKM"].get_ydata()).tolist() == [1, 2]
+    assert np.asarray(lines["symbolic baseline"].get_ydata()).tolist() == [1, 1]
+    figure.savefig(io.BytesIO(), format="png")
