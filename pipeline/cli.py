@@ -21,6 +21,7 @@ from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.model.constraints import Method
 from pipeline.model.inference import DEFAULT_TAU
 from pipeline.model.mixture import DEFAULT_MIN_STD
+from pipeline.stages.evaluate import DEFAULT_DEMOS, EvaluateOptions, evaluate
 from pipeline.stages.extract import ExtractOptions, extract
 from pipeline.stages.fit import DEFAULT_IGNORE, FitOptions, Fitter, fit
 from pipeline.stages.infer import DEFAULT_EPSILON, InferOptions, infer
@@ -39,6 +40,9 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_show_locals=False,
 )
+
+INTERRUPTED = 130
+"""Exit status of a run stopped by Ctrl-C (128 + SIGINT, as shells report it)."""
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -278,6 +282,121 @@ def sweep_command(
         epsilon=epsilon,
     )
     _say(f"sweep: {_count(len(result.rows), 'row')} -> {result.table}, {result.picture}")
+
+
+@app.command("evaluate")
+@_handle_errors
+def evaluate_command(
+    dataset: Annotated[
+        Path,
+        typer.Argument(
+            help="Keypoint table (.parquet), or recordings (a file or folder) read as "
+            "extract reads them by default.",
+            show_default=False,
+        ),
+    ],
+    truth: Annotated[Path, typer.Option(help="Ground truth to score against (truth.json).")],
+    output: Annotated[
+        Path,
+        typer.Option(
+            "--output",
+            "-o",
+            help="Folder for evaluation.json, scenarios/ and evaluation.parquet; "
+            "a run into it again resumes.",
+        ),
+    ],
+    scenarios: Annotated[int, typer.Option(help="Number of learning scenarios.")] = 100,
+    demos: Annotated[
+        int | None,
+        typer.Option(
+            help="Demonstrations added one by one in each scenario.",
+            show_default=f"{DEFAULT_DEMOS}, or all if the dataset has fewer",
+        ),
+    ] = None,
+    methods: Annotated[str, typer.Option(help="Methods, comma-separated.")] = "apkm,symbolic",
+    seed: Annotated[int, typer.Option(help="Seed of the scenarios' random draws.")] = 0,
+    jobs: Annotated[
+        int | None,
+        typer.Option(
+            "--jobs",
+            "-j",
+            help="Worker processes, each running whole scenarios (1: in this process).",
+            show_default="all cores",
+        ),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="Run the scenarios on the Dask cluster of this scheduler, tcp://host:port "
+            r"(needs ttm-pipe\[cluster]).",  # \[: not rich markup
+            show_default=False,
+        ),
+    ] = None,
+    tau: Annotated[float, typer.Option(help="Least degree of a candidate STTC.")] = DEFAULT_TAU,
+    epsilon: Annotated[float, typer.Option(help="Equality margin, seconds.")] = DEFAULT_EPSILON,
+    min_std: Annotated[
+        float, typer.Option(help="Variance floor of the GMMs as a std, seconds.")
+    ] = DEFAULT_MIN_STD,
+    ignore: Annotated[
+        str, typer.Option(help="Labels to leave out, comma-separated (verbs or action ids).")
+    ] = ",".join(DEFAULT_IGNORE),
+    cold: Annotated[
+        bool,
+        typer.Option(
+            "--cold",
+            help="Fit every step's GMMs from cold starts, not from the previous step's "
+            "fits (the reference for the warm starts).",
+        ),
+    ] = False,
+    restart: Annotated[
+        bool,
+        typer.Option(
+            "--restart", help="Discard the scenarios of an earlier evaluation in the folder."
+        ),
+    ] = False,
+) -> None:
+    """Run the paper's learning scenarios: add demonstrations one by one, score each step."""
+    options = EvaluateOptions(
+        scenarios=scenarios,
+        demos=demos,
+        methods=cast(
+            "tuple[Method, ...]", tuple(m.strip() for m in methods.split(",") if m.strip())
+        ),
+        seed=seed,
+        tau=tau,
+        epsilon=epsilon,
+        min_std=min_std,
+        ignore=tuple(x.strip() for x in ignore.split(",") if x.strip()),
+        cold=cold,
+    )
+    try:
+        result = evaluate(
+            dataset, truth, output, options, jobs=jobs, scheduler=scheduler, restart=restart
+        )
+    except KeyboardInterrupt:
+        _say(
+            f"evaluate: interrupted; the finished scenarios are kept in {output}: "
+            "run the same command again to go on"
+        )
+        raise typer.Exit(INTERRUPTED) from None
+    if demos is None and result.demos < DEFAULT_DEMOS:
+        _say(
+            f"evaluate: the dataset has {_count(result.available, 'demonstration')}, "
+            f"each scenario adds all of them"
+        )
+    _say(
+        f"evaluate: {_count(scenarios, 'scenario')} x {_count(result.demos, 'demonstration')} "
+        f"({_count(len(result.methods), 'method')}) -> {result.output} "
+        f"({result.scenarios_run} computed, {result.scenarios_reused} reused, "
+        f"{result.seconds:.1f} s)"
+    )
+    for final in result.final:
+        _say(
+            f"evaluate: {final.method} after {_count(result.demos, 'demonstration')}: "
+            f"precision {final.precision:.3f} +- {final.precision_std:.3f}, "
+            f"recall {final.recall:.3f} +- {final.recall_std:.3f}, "
+            f"{final.correct} of {_count(scenarios, 'scenario')} correct"
+        )
 
 
 @app.command("synth")

@@ -82,6 +82,10 @@ _RACE: Final = 1
 # refits 98% (the README's `make bench` figures).
 _COLD_BELOW: Final = 20
 _REFIT_GROWTH: Final = 1.25
+# In a warm fit, an N whose BIC was this far above the set's best is only rescored. A
+# few new samples move a BIC by a few units; 10 is "very strong" evidence against a
+# model on Kass and Raftery's scale, so such an N does not become the best in one step.
+_HOPELESS: Final = 10.0
 # sklearn adds 10 machine epsilons to every component's responsibility sum, so that a
 # component that lost all its samples keeps a finite mean; so do we.
 _TINY: Final = 10.0 * float(np.finfo(np.float64).eps)
@@ -546,14 +550,18 @@ def _fit_group_warm(
     """As :func:`_fit_group`, each N's EM started from the set's previous fit with N.
 
     ``previous[row]`` is the earlier fit of set ``row`` of ``group``, with every N the
-    set allows now.
+    set allows now. An N whose previous BIC was more than :data:`_HOPELESS` above the
+    set's best is not refitted: its previous fit is scored on the grown set (one
+    E-step), which bounds its BIC from above; once that comes within reach of the best,
+    it is refitted again.
     """
     max_k = int(min(config.max_components, group.distinct[-1]))
-    weights, means, variances = (
+    weights, means, variances, bics = (
         np.stack([getattr(f, name) for f in previous])
-        for name in ("weights", "means", "variances")
+        for name in ("weights", "means", "variances", "bic")
     )
     means -= group.shift[:, None, None]
+    hopeful = bics <= bics.min(axis=1, keepdims=True) + _HOPELESS
     sweeps = []
     for k in range(1, max_k + 1):
         first = int(np.searchsorted(group.distinct, k))
@@ -563,8 +571,26 @@ def _fit_group_warm(
             means[first:, k - 1, :k],
             variances[first:, k - 1, :k],
         )
-        fit = _batched_em(group, rows, start, rows - first, config)
-        sweeps.append(_sweep(group, first, fit))
+        refit = hopeful[first:, k - 1]
+        params = (start[0].copy(), start[1].copy(), start[2].copy())
+        log_l = np.empty(len(rows))
+        converged = np.ones(len(rows), dtype=bool)
+        if refit.any():
+            fitted, log_l[refit], converged[refit] = _batched_em(
+                group,
+                rows[refit],
+                (start[0][refit], start[1][refit], start[2][refit]),
+                np.arange(int(refit.sum())),
+                config,
+            )
+            for out, p in zip(params, fitted, strict=True):
+                out[refit] = p
+        kept = ~refit
+        if kept.any():
+            r = rows[kept]
+            old = (start[0][kept], start[1][kept], start[2][kept])
+            log_l[kept] = _e_step(group.powers[r], group.counts[r], old)[0]
+        sweeps.append(_sweep(group, first, (params, log_l, converged)))
     return sweeps
 
 
@@ -587,6 +613,7 @@ class SweepFits:
         weights, means, variances: (K, K) for K = ``max_components``: row N - 1 holds
             the N components' parameters in its first N columns (means in seconds,
             variances in s^2), for N = 1 .. ``tried``.
+        bic: (K,) the BIC of each N, +inf beyond ``tried``.
     """
 
     n: int
@@ -595,6 +622,7 @@ class SweepFits:
     weights: FloatArray
     means: FloatArray
     variances: FloatArray
+    bic: FloatArray
 
 
 def _results(
@@ -630,7 +658,13 @@ def _results(
             bool(converged[row, k - 1]),
         )
         fits = SweepFits(
-            int(group.n[row]), cold_n[row], int(tried[row]), *(t[row] for t in tables)
+            int(group.n[row]),
+            cold_n[row],
+            int(tried[row]),
+            tables[0, row],
+            tables[1, row],
+            tables[2, row],
+            scores[row],
         )
         found.append((mixture, fits))
     return found

@@ -4,7 +4,8 @@ It finds the recordings in the sources, reads each with the reader its content c
 for, checks the segments against the keypoint table's rules, and writes the table. By
 default the first bad record is an error; with ``skip_invalid`` every bad record (or
 unreadable recording) is left out and written, with its reason, to
-``<out>.rejected.parquet``.
+``<out>.rejected.parquet``. :func:`read_recordings` is the same reading, in memory (the
+evaluate stage reads recordings with it).
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+
+import pyarrow as pa
 
 from pipeline.errors import InputError, UsageError
 from pipeline.io.digest import sha256_of
@@ -23,7 +26,7 @@ from pipeline.io.records import Rejected, Segment
 from pipeline.io.rejected import rejected_path, write_rejected
 from pipeline.stages.progress import progress_bar
 
-__all__ = ["ExtractOptions", "ExtractResult", "extract"]
+__all__ = ["ExtractOptions", "ExtractResult", "Extracted", "extract", "read_recordings"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,22 +56,38 @@ class ExtractResult:
     rejected_output: Path | None = field(default=None)
 
 
-def extract(
+@dataclass(frozen=True, slots=True)
+class Extracted:
+    """The keypoint table of some recordings, in memory (:func:`read_recordings`).
+
+    Attributes:
+        table: The keypoint table, with the recordings' digests and the options in its
+            metadata, as :func:`extract` writes it.
+        demos: Number of demonstrations in it.
+        recordings: Number of recordings read.
+        rejected: The records left out (``skip_invalid`` only).
+    """
+
+    table: pa.Table
+    demos: int
+    recordings: int
+    rejected: tuple[Rejected, ...] = ()
+
+
+def read_recordings(
     sources: Sequence[Path | str],
-    output: Path | str,
     options: ExtractOptions | None = None,
     *,
     show_progress: bool = True,
-) -> ExtractResult:
-    """Read the recordings in ``sources`` and write the keypoint table to ``output``.
+) -> Extracted:
+    """Read the recordings in ``sources`` into a keypoint table, in memory.
 
     Raises:
         InputError: A source is missing or unreadable, or (without ``skip_invalid``) a
-            record is invalid; nothing is written then.
-        OutputError: The output cannot be written.
+            record is invalid.
+        UsageError: An option is out of range.
     """
     options = options or ExtractOptions()
-    output = Path(output)
     if not 0 < options.fps < math.inf:  # also false for nan
         msg = f"--fps must be positive and finite, got {options.fps}"
         raise UsageError(msg)
@@ -99,19 +118,43 @@ def extract(
         raise broken[0].error()
     rejected.extend(broken)
     inputs = [InputDigest(str(r.path), sha256_of(r.path)) for r in recordings]
-    table = keypoints_table(kept, inputs, asdict(options))
-    write_keypoints(table, output)
+    return Extracted(
+        table=keypoints_table(kept, inputs, asdict(options)),
+        demos=len({s.demo_id for s in kept}),
+        recordings=len(recordings),
+        rejected=tuple(rejected),
+    )
+
+
+def extract(
+    sources: Sequence[Path | str],
+    output: Path | str,
+    options: ExtractOptions | None = None,
+    *,
+    show_progress: bool = True,
+) -> ExtractResult:
+    """Read the recordings in ``sources`` and write the keypoint table to ``output``.
+
+    Raises:
+        InputError: A source is missing or unreadable, or (without ``skip_invalid``) a
+            record is invalid; nothing is written then.
+        OutputError: The output cannot be written.
+    """
+    options = options or ExtractOptions()
+    output = Path(output)
+    extracted = read_recordings(sources, options, show_progress=show_progress)
+    write_keypoints(extracted.table, output)
     rejected_output = rejected_path(output)
     if options.skip_invalid:
-        write_rejected(rejected, rejected_output)
+        write_rejected(extracted.rejected, rejected_output)
     else:
         # A list left by an earlier --skip-invalid run would describe another table.
         rejected_output.unlink(missing_ok=True)
     return ExtractResult(
         output=output,
-        rows=table.num_rows,
-        demos=len({s.demo_id for s in kept}),
-        recordings=len(recordings),
-        rejected=tuple(rejected),
+        rows=extracted.table.num_rows,
+        demos=extracted.demos,
+        recordings=extracted.recordings,
+        rejected=extracted.rejected,
         rejected_output=rejected_output if options.skip_invalid else None,
     )

@@ -13,6 +13,7 @@ from typing import Final, Literal
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 
 from pipeline.errors import InputError, UsageError
 from pipeline.io.apkm import write_apkm
@@ -34,6 +35,8 @@ __all__ = [
     "default_fit_jobs",
     "fit",
     "fit_table",
+    "kept_observations",
+    "observation_columns",
 ]
 
 DEFAULT_IGNORE: Final = ("idle", "unknown")
@@ -94,10 +97,29 @@ def _check(options: FitOptions) -> None:
         raise UsageError(msg)
 
 
-def _kept(table: pd.DataFrame, ignore: Sequence[str]) -> pd.DataFrame:
-    """The rows whose verb and action id are both outside ``ignore``."""
+def kept_observations(table: pd.DataFrame, ignore: Sequence[str]) -> pd.DataFrame:
+    """The rows of a keypoint table whose verb and action id are both outside ``ignore``."""
     ignored = set(ignore)
     return table[~(table["verb"].isin(ignored) | table["action"].isin(ignored))]
+
+
+def observation_columns(
+    table: pd.DataFrame,
+) -> tuple[list[str], list[str], NDArray[np.float64], NDArray[np.float64]]:
+    """Demo ids, action ids, starts and ends (s) of a keypoint table's rows, for the model.
+
+    Times are taken from each demonstration's first start, in integer nanoseconds,
+    before they become float seconds: epoch nanoseconds (about 1.8e18) do not fit a
+    float exactly, their differences within a demonstration do.
+
+    Returns:
+        The columns of :func:`~pipeline.model.apkm.keypoint_differences`: ``(n,)`` each,
+        times in seconds.
+    """
+    origin = table.groupby("demo_id")["start_ns"].transform("min")
+    start = ((table["start_ns"] - origin).to_numpy(np.int64) / NS_PER_S).astype(np.float64)
+    end = ((table["end_ns"] - origin).to_numpy(np.int64) / NS_PER_S).astype(np.float64)
+    return table["demo_id"].astype(str).tolist(), table["action"].astype(str).tolist(), start, end
 
 
 def fit_table(  # noqa: PLR0913 - keyword-only execution settings
@@ -111,8 +133,7 @@ def fit_table(  # noqa: PLR0913 - keyword-only execution settings
 ) -> APKM:
     """Fit the APKM of a keypoint table (columns of ``schemas/keypoints.schema.json``).
 
-    Times are taken from each demonstration's first start, in integer nanoseconds,
-    before they become float seconds: epoch nanoseconds do not fit a float exactly.
+    Times are taken from each demonstration's first start (:func:`observation_columns`).
     The pairs are fitted in ``jobs`` worker processes (default: see :func:`default_fit_jobs`),
     or on the Dask scheduler at ``scheduler``; the result is the same either way.
 
@@ -143,7 +164,7 @@ def _fit_table(
     mapper: Mapper,
 ) -> APKM:
     _check(options)
-    kept = _kept(table, options.ignore)
+    kept = kept_observations(table, options.ignore)
     actions = kept["action"].nunique()
     if actions < 2:  # noqa: PLR2004 - a pair needs two actions
         msg = (
@@ -151,14 +172,8 @@ def _fit_table(
             "the APKM needs at least two"
         )
         raise InputError(source, msg)
-    origin = kept.groupby("demo_id")["start_ns"].transform("min")
-    start = ((kept["start_ns"] - origin).to_numpy(np.int64) / NS_PER_S).astype(np.float64)
-    end = ((kept["end_ns"] - origin).to_numpy(np.int64) / NS_PER_S).astype(np.float64)
     apkm = fit_apkm(
-        kept["demo_id"].astype(str).tolist(),
-        kept["action"].astype(str).tolist(),
-        start,
-        end,
+        *observation_columns(kept),
         config=options.mixture_config(),
         fitter=FITTERS[options.fitter],
         on_pair=on_pair,
@@ -197,7 +212,7 @@ def fit(  # noqa: PLR0913 - keyword-only execution settings
     mapper = parallel_map(default_fit_jobs(options) if jobs is None else jobs, scheduler)
     keypoints, output = Path(keypoints), Path(output)
     table = read_keypoints(keypoints)
-    actions = set(_kept(table, options.ignore)["action"])
+    actions = set(kept_observations(table, options.ignore)["action"])
     with progress_bar() as progress:
         task = progress.add_task("fit", total=pair_count(actions), visible=show_progress)
         apkm = _fit_table(table, options, lambda: progress.advance(task), keypoints, mapper)
