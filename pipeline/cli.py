@@ -21,7 +21,9 @@ from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.model.constraints import Method
 from pipeline.model.inference import DEFAULT_TAU
 from pipeline.model.mixture import DEFAULT_MIN_STD
-from pipeline.stages.evaluate import DEFAULT_DEMOS, EvaluateOptions, evaluate
+from pipeline.stages.evaluate import DEFAULT_DEMOS, EvaluateOptions, EvaluateResult, evaluate
+from pipeline.stages.evaluate_sweep import evaluate_sweep, parse_sweep
+from pipeline.stages.evaluation_report import evaluation_report
 from pipeline.stages.extract import ExtractOptions, extract
 from pipeline.stages.fit import DEFAULT_IGNORE, FitOptions, Fitter, fit
 from pipeline.stages.infer import DEFAULT_EPSILON, InferOptions, infer
@@ -301,8 +303,8 @@ def evaluate_command(
         typer.Option(
             "--output",
             "-o",
-            help="Folder for evaluation.json, scenarios/ and evaluation.parquet; "
-            "a run into it again resumes.",
+            help="Folder for evaluation.json, scenarios/, evaluation.parquet, the figures "
+            "and report.html; a run into it again resumes.",
         ),
     ],
     scenarios: Annotated[int, typer.Option(help="Number of learning scenarios.")] = 100,
@@ -332,11 +334,21 @@ def evaluate_command(
             show_default=False,
         ),
     ] = None,
-    tau: Annotated[float, typer.Option(help="Least degree of a candidate STTC.")] = DEFAULT_TAU,
-    epsilon: Annotated[float, typer.Option(help="Equality margin, seconds.")] = DEFAULT_EPSILON,
+    tau: Annotated[
+        float | None,
+        typer.Option(help="Least degree of a candidate STTC.", show_default=str(DEFAULT_TAU)),
+    ] = None,
+    epsilon: Annotated[
+        float | None,
+        typer.Option(help="Equality margin, seconds.", show_default=str(DEFAULT_EPSILON)),
+    ] = None,
     min_std: Annotated[
-        float, typer.Option(help="Variance floor of the GMMs as a std, seconds.")
-    ] = DEFAULT_MIN_STD,
+        float | None,
+        typer.Option(
+            help="Variance floor of the GMMs as a std, seconds.",
+            show_default=str(DEFAULT_MIN_STD),
+        ),
+    ] = None,
     ignore: Annotated[
         str, typer.Option(help="Labels to leave out, comma-separated (verbs or action ids).")
     ] = ",".join(DEFAULT_IGNORE),
@@ -354,8 +366,25 @@ def evaluate_command(
             "--restart", help="Discard the scenarios of an earlier evaluation in the folder."
         ),
     ] = False,
+    sweep: Annotated[
+        str | None,
+        typer.Option(
+            help="Evaluate at every value of a grid of tau, epsilon or min-std, e.g. "
+            "tau=0.5:0.95:0.05 or min-std=0.01,0.02: one folder <parameter>=<value> per "
+            "value, then sweep.csv and sweep.png.",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
-    """Run the paper's learning scenarios: add demonstrations one by one, score each step."""
+    """Run the paper's learning scenarios: add demonstrations one by one, score each step.
+
+    Leaves the table, the figures and report.html in the output folder.
+    """
+    grid = parse_sweep(sweep) if sweep is not None else None
+    given = {"tau": tau, "epsilon": epsilon, "min_std": min_std}
+    if grid is not None and given[grid.parameter] is not None:
+        msg = f"--{grid.option} and --sweep {grid.option}=... both set {grid.option}: give one"
+        raise UsageError(msg)
     options = EvaluateOptions(
         scenarios=scenarios,
         demos=demos,
@@ -363,40 +392,88 @@ def evaluate_command(
             "tuple[Method, ...]", tuple(m.strip() for m in methods.split(",") if m.strip())
         ),
         seed=seed,
-        tau=tau,
-        epsilon=epsilon,
-        min_std=min_std,
+        tau=DEFAULT_TAU if tau is None else tau,
+        epsilon=DEFAULT_EPSILON if epsilon is None else epsilon,
+        min_std=DEFAULT_MIN_STD if min_std is None else min_std,
         ignore=tuple(x.strip() for x in ignore.split(",") if x.strip()),
         cold=cold,
     )
     try:
-        result = evaluate(
-            dataset, truth, output, options, jobs=jobs, scheduler=scheduler, restart=restart
-        )
+        if grid is None:
+            result = evaluate(
+                dataset, truth, output, options, jobs=jobs, scheduler=scheduler, restart=restart
+            )
+            _say_evaluation("evaluate", result, all_demos=demos is None)
+        else:
+            swept = evaluate_sweep(
+                dataset,
+                truth,
+                output,
+                grid,
+                options,
+                jobs=jobs,
+                scheduler=scheduler,
+                restart=restart,
+                on_point=lambda name, point: _say_evaluation(
+                    f"evaluate: {name}", point, all_demos=demos is None
+                ),
+            )
+            figures = ", ".join(str(f) for f in swept.figures)
+            _say(
+                f"evaluate: {grid.option} at {_count(len(grid.settings), 'value')} -> "
+                f"{swept.table}, {figures}"
+            )
     except KeyboardInterrupt:
         _say(
             f"evaluate: interrupted; the finished scenarios are kept in {output}: "
             "run the same command again to go on"
         )
         raise typer.Exit(INTERRUPTED) from None
-    if demos is None and result.demos < DEFAULT_DEMOS:
+
+
+def _say_evaluation(prefix: str, result: EvaluateResult, *, all_demos: bool) -> None:
+    """The status lines of one evaluation: what ran, the final figures, the report."""
+    if all_demos and result.demos < DEFAULT_DEMOS:
         _say(
-            f"evaluate: the dataset has {_count(result.available, 'demonstration')}, "
+            f"{prefix}: the dataset has {_count(result.available, 'demonstration')}, "
             f"each scenario adds all of them"
         )
+    scenarios = result.scenarios_run + result.scenarios_reused
     _say(
-        f"evaluate: {_count(scenarios, 'scenario')} x {_count(result.demos, 'demonstration')} "
+        f"{prefix}: {_count(scenarios, 'scenario')} x {_count(result.demos, 'demonstration')} "
         f"({_count(len(result.methods), 'method')}) -> {result.output} "
         f"({result.scenarios_run} computed, {result.scenarios_reused} reused, "
         f"{result.seconds:.1f} s)"
     )
     for final in result.final:
         _say(
-            f"evaluate: {final.method} after {_count(result.demos, 'demonstration')}: "
+            f"{prefix}: {final.method} after {_count(result.demos, 'demonstration')}: "
             f"precision {final.precision:.3f} +- {final.precision_std:.3f}, "
             f"recall {final.recall:.3f} +- {final.recall_std:.3f}, "
             f"{final.correct} of {_count(scenarios, 'scenario')} correct"
         )
+    _say(f"{prefix}: report -> {result.report}")
+
+
+@app.command("evaluation-report")
+@_handle_errors
+def evaluation_report_command(
+    runs: Annotated[
+        list[Path],
+        typer.Argument(
+            help="Output folders of ttm-pipe evaluate, one dataset each.", show_default=False
+        ),
+    ],
+    output: Annotated[
+        Path, typer.Option("--output", "-o", help="Folder for report.html and the figures.")
+    ],
+) -> None:
+    """Combine finished evaluations into one report: figures, summary.csv, report.html."""
+    result = evaluation_report(runs, output)
+    _say(
+        f"evaluation-report: {_count(len(result.datasets), 'dataset')} "
+        f"({', '.join(result.datasets)}) -> {result.html}, {result.summary}"
+    )
 
 
 @app.command("synth")

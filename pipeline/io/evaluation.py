@@ -32,7 +32,9 @@ from pipeline.io.jsonartefact import read_json_artefact, write_json_artefact
 
 __all__ = [
     "EVALUATION_CONTRACT",
+    "RUN_FILE",
     "TABLE_CONTRACT",
+    "TABLE_FILE",
     "evaluation_schema",
     "evaluation_table",
     "read_evaluation_run",
@@ -45,6 +47,10 @@ __all__ = [
 
 EVALUATION_CONTRACT: Final = "evaluation.schema.json"
 TABLE_CONTRACT: Final = "evaluation_table.schema.json"
+RUN_FILE: Final = "evaluation.json"
+"""Name of the run file in an evaluation's folder."""
+TABLE_FILE: Final = "evaluation.parquet"
+"""Name of the whole score table in an evaluation's folder (written last)."""
 _RUN_TAG: Final = "evaluation/1"
 _ARROW_TYPES: Final = {
     "string": pa.string(),

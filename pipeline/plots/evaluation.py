@@ -9,6 +9,9 @@ Both take the evaluation table (one row per scenario, step and method; the colum
 - :func:`correct_scenarios_figure`: how many scenarios are correct learning scenarios
   (subtasks and precedences right) against the number of demonstrations, both methods,
   one panel per dataset (the paper's comparison of its two datasets).
+
+:func:`parameter_sweep_figure` draws the final figures of several evaluations that
+differ in one parameter (``ttm-pipe evaluate --sweep``) against that parameter.
 """
 
 from __future__ import annotations
@@ -21,8 +24,14 @@ mpl.use("Agg")  # files only
 
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
-__all__ = ["correct_scenarios_figure", "curve_statistics", "learning_curve_figure"]
+__all__ = [
+    "correct_scenarios_figure",
+    "curve_statistics",
+    "learning_curve_figure",
+    "parameter_sweep_figure",
+]
 
 _STYLE = {"apkm": "-", "symbolic": "--"}
 _LABEL = {"apkm": "APKM", "symbolic": "symbolic baseline"}
@@ -102,6 +111,50 @@ def correct_scenarios_figure(tables: Mapping[str, pd.DataFrame]) -> Figure:
         ax.set_title(f"{name}: correct learning scenarios of {scenarios}", fontsize=9)
         ax.set_xlabel("demonstrations")
         ax.set_ylim(0, max(1, scenarios) * 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    return figure
+
+
+def parameter_sweep_figure(table: pd.DataFrame, parameter: str, title: str) -> Figure:
+    """Final precision and recall +- one std, and correct scenarios, against ``parameter``.
+
+    ``table`` has one row per value of ``parameter`` and method, with the columns
+    ``parameter``, method, step, scenarios, precision_mean, precision_std, recall_mean,
+    recall_std and correct (those of :func:`curve_statistics` at the last step). Left
+    panel: the means, with bands of one std; right panel: the correct scenarios. A dot
+    marks each value evaluated.
+    """
+    figure = Figure(figsize=(10.4, 3.8), layout="constrained")
+    scores, correct = figure.subplots(1, 2)
+    for method, unsorted in table.groupby("method", sort=True):
+        rows = unsorted.sort_values(parameter)
+        style = f"{_STYLE.get(str(method), ':')}o"
+        label = _LABEL.get(str(method), str(method))
+        for metric, colour in _COLOUR.items():
+            mean, std = rows[f"{metric}_mean"], rows[f"{metric}_std"]
+            scores.plot(
+                rows[parameter],
+                mean,
+                style,
+                color=colour,
+                markersize=3,
+                label=f"{metric} ({label})",
+            )
+            scores.fill_between(rows[parameter], mean - std, mean + std, color=colour, alpha=0.12)
+        colour = "tab:green" if method == "apkm" else "tab:gray"
+        correct.plot(
+            rows[parameter], rows["correct"], style, color=colour, markersize=3, label=label
+        )
+    steps = int(table["step"].max()) if len(table) else 0
+    scenarios = int(table["scenarios"].max()) if len(table) else 0
+    scores.set_title(f"{title}: after {steps} demonstrations (bands: one std)", fontsize=9)
+    scores.set_ylim(0, 1.05)
+    correct.set_title(f"{title}: correct learning scenarios of {scenarios}", fontsize=9)
+    correct.set_ylim(0, max(1, scenarios) * 1.05)
+    correct.yaxis.set_major_locator(MaxNLocator(integer=True))
+    for ax in (scores, correct):
+        ax.set_xlabel(parameter)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="lower right")
     return figure

@@ -10,7 +10,8 @@ worker processes here, or a Dask cluster.
 The output folder holds ``evaluation.json`` (inputs and parameters, written first), one
 ``scenarios/scenario_NNNNN.parquet`` per finished scenario (written as it arrives, in
 this process) and, at the end, ``evaluation.parquet``: every row, sorted
-(:mod:`pipeline.io.evaluation`). A run into a folder that holds the same evaluation
+(:mod:`pipeline.io.evaluation`); then the evaluation's figures and ``report.html``
+(:mod:`pipeline.stages.evaluation_report`). A run into a folder that holds the same evaluation
 reuses the scenarios finished there, so an interrupted evaluation goes on where it
 stopped; a folder of another evaluation is refused unless ``restart`` discards it.
 A scenario's rows do not depend on how many jobs run it, nor on which scenarios ran
@@ -34,6 +35,8 @@ from pipeline._version import __version__
 from pipeline.errors import InfeasibleError, InputError, OutputError, UsageError
 from pipeline.io.digest import sha256_of
 from pipeline.io.evaluation import (
+    RUN_FILE,
+    TABLE_FILE,
     evaluation_table,
     read_evaluation_run,
     read_evaluation_table,
@@ -57,6 +60,7 @@ from pipeline.model.learning import (
 from pipeline.model.mixture import DEFAULT_MIN_STD, MixtureConfig
 from pipeline.model.scoring import truth_closure
 from pipeline.model.truth import Truth, normalise
+from pipeline.stages.evaluation_report import REPORT_FILE, SUMMARY_FILE, evaluation_report
 from pipeline.stages.extract import read_recordings
 from pipeline.stages.fit import DEFAULT_IGNORE, kept_observations, observation_columns
 from pipeline.stages.parallel import parallel_map
@@ -74,8 +78,6 @@ __all__ = [
 DEFAULT_DEMOS: Final = 100
 """Demonstrations per scenario unless told (the paper's D), or all if the dataset has fewer."""
 
-TABLE: Final = "evaluation.parquet"
-RUN: Final = "evaluation.json"
 PARTS: Final = "scenarios"
 
 
@@ -187,6 +189,8 @@ class EvaluateResult:
         available: Demonstrations in the dataset.
         methods: The methods scored.
         final: Per method, the scores after the last step.
+        task: The truth's task (the dataset's name in the report).
+        report: ``report.html`` of the evaluation, in its folder.
     """
 
     output: Path
@@ -198,6 +202,8 @@ class EvaluateResult:
     available: int
     methods: tuple[Method, ...]
     final: tuple[FinalScore, ...]
+    task: str
+    report: Path
 
 
 def part_path(output_dir: Path, scenario: int) -> Path:
@@ -258,13 +264,15 @@ def _differences(found: dict[str, Any], wanted: dict[str, Any]) -> list[str]:
 
 def _open_run(output_dir: Path, run: dict[str, Any], *, restart: bool) -> None:
     """Make ``output_dir`` hold this evaluation: new, resumed, or (``restart``) redone."""
-    run_file, parts = output_dir / RUN, output_dir / PARTS
+    run_file, parts = output_dir / RUN_FILE, output_dir / PARTS
     advice = "choose another output folder, or pass --restart to start this one over"
     if restart:
         try:
             if parts.exists():
                 shutil.rmtree(parts)
-            (output_dir / TABLE).unlink(missing_ok=True)
+            # the table, and the report of it (written anew at the end)
+            for name in (TABLE_FILE, REPORT_FILE, SUMMARY_FILE):
+                (output_dir / name).unlink(missing_ok=True)
         except OSError as err:
             raise OutputError(output_dir, f"cannot discard the earlier evaluation: {err}") from err
     elif run_file.exists():
@@ -280,7 +288,7 @@ def _open_run(output_dir: Path, run: dict[str, Any], *, restart: bool) -> None:
             raise UsageError(msg)
         return
     elif parts.exists():
-        msg = f"{parts} holds scenarios of an evaluation without {RUN}: {advice}"
+        msg = f"{parts} holds scenarios of an evaluation without {RUN_FILE}: {advice}"
         raise UsageError(msg)
     write_evaluation_run(run, run_file)
 
@@ -344,13 +352,15 @@ def evaluate(  # noqa: PLR0913 - keyword-only execution settings
             read as ``ttm-pipe extract`` reads them with its defaults.
         truth: The task's ``truth.json``. Actions it names that the dataset lacks are
             scored as never found; it must share at least one action with the dataset.
-        output_dir: Folder for ``evaluation.json``, ``scenarios/`` and
-            ``evaluation.parquet`` (made if missing).
+        output_dir: Folder for ``evaluation.json``, ``scenarios/``,
+            ``evaluation.parquet`` and, at the end, the evaluation's report
+            (:func:`~pipeline.stages.evaluation_report.evaluation_report`); made if
+            missing.
         options: The evaluation's parameters.
         jobs: Worker processes, each running whole scenarios; ``None``: every core this
             process may use; 1: one after the other in this process.
         scheduler: Run the scenarios on the Dask cluster of this scheduler instead.
-        restart: Discard the scenarios and the table in ``output_dir`` first.
+        restart: Discard the scenarios, the table and its report in ``output_dir`` first.
         show_progress: Show a progress bar on stderr (if it is a terminal).
 
     Raises:
@@ -381,6 +391,7 @@ def evaluate(  # noqa: PLR0913 - keyword-only execution settings
         "ttm_pipe": __version__,
         "dataset": {"path": str(dataset), "sha256": sha256_of(dataset)},
         "truth": {"path": str(truth_path), "sha256": sha256_of(truth_path)},
+        "task": truth_model.task,
         "demonstrations": available,
         "parameters": {
             "scenarios": options.scenarios,
@@ -423,8 +434,9 @@ def evaluate(  # noqa: PLR0913 - keyword-only execution settings
         run_all(work, pending, on_result=keep)
 
     table = sort_table(pa.concat_tables([parts[s] for s in range(options.scenarios)]))
-    output = output_dir / TABLE
+    output = output_dir / TABLE_FILE
     write_evaluation_table(table, output)
+    report = evaluation_report([output_dir], output_dir)
     return EvaluateResult(
         output=output,
         scenarios_run=len(pending),
@@ -435,4 +447,6 @@ def evaluate(  # noqa: PLR0913 - keyword-only execution settings
         available=available,
         methods=methods,
         final=_final_scores(table, methods),
+        task=truth_model.task,
+        report=report.html,
     )

@@ -17,18 +17,13 @@ The same inputs give the same bytes: no timestamps, PNGs without dates at a fixe
 
 from __future__ import annotations
 
-import base64
-import html
-import io
 import json
-import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
 import pandas as pd
-from matplotlib.figure import Figure
 
 from pipeline.errors import InfeasibleError, InputError, UsageError
 from pipeline.io.apkm import read_apkm
@@ -45,22 +40,21 @@ from pipeline.model.truth import Truth
 from pipeline.plots.gmm import gmm_panel
 from pipeline.plots.graph import constraint_graph_figure
 from pipeline.plots.timeline import timeline_figure
+from pipeline.stages.htmlreport import (
+    escape,
+    figures_html,
+    flat,
+    num,
+    page,
+    png_bytes,
+    safe_name,
+    table,
+)
 
 __all__ = ["ReportResult", "report"]
 
-_DPI: Final = 100
 _GMM_PAIRS: Final = 4
 _TOUCHING: Final = frozenset({"meets", "met_by"})
-_CSS: Final = """
-body { font-family: sans-serif; margin: 2em auto; max-width: 72em; color: #222; }
-table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
-th, td { border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: left; }
-th { background: #f0f0f0; } td.num { text-align: right; font-variant-numeric: tabular-nums; }
-tr.TP td { background: #e6f4e6; } tr.FP td { background: #fbe3e3; }
-tr.entailed-FP td { background: #fff2d6; } tr.ambiguous td { background: #eeeeee; }
-.note { color: #8a4b00; } img { max-width: 100%; } figure { margin: 1em 0; }
-code { background: #f4f4f4; padding: 0 0.2em; }
-"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,14 +74,6 @@ class ReportResult:
     pictures: tuple[Path, ...]
     notes: tuple[str, ...]
     score: Score | None
-
-
-def _e(value: object) -> str:
-    return html.escape(str(value), quote=True)
-
-
-def _num(x: float) -> str:
-    return f"{x:.3f}"
 
 
 def _locate(recorded: str, referrer: Path) -> Path | None:
@@ -125,17 +111,6 @@ class _Inputs:
         return path
 
 
-def _png(figure: Figure) -> bytes:
-    buffer = io.BytesIO()
-    # metadata without dates keeps the bytes the same from one run to the next
-    figure.savefig(buffer, format="png", dpi=_DPI, metadata={"Software": None})
-    return buffer.getvalue()
-
-
-def _safe(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9.-]+", "_", name).strip("_.") or "action"
-
-
 def _default_pairs(model: TaskConstraints) -> list[tuple[str, str]]:
     """The pairs of the strongest STTCs that are not before/after, else the strongest.
 
@@ -167,49 +142,20 @@ def _load_inputs(path: Path) -> _Inputs:
     return found
 
 
-def _table(
-    head: Sequence[str], rows: Iterable[Sequence[object]], classes: Iterable[str] = ()
-) -> str:
-    """An HTML table; numbers (already formatted as text) go in ``num`` cells."""
-    out = ["<table><tr>", *(f"<th>{_e(h)}</th>" for h in head), "</tr>"]
-    row_classes = iter(classes)
-    for row in rows:
-        cls = next(row_classes, "")
-        out.append(f'<tr class="{_e(cls)}">' if cls else "<tr>")
-        for cell in row:
-            numeric = isinstance(cell, str) and re.fullmatch(r"-?[\d.]+( ± [\d.]+)?", cell)
-            out.append(f'<td class="num">{_e(cell)}</td>' if numeric else f"<td>{_e(cell)}</td>")
-        out.append("</tr>")
-    out.append("</table>")
-    return "".join(out)
-
-
-def _flat(parameters: Mapping[str, Any], prefix: str = "") -> list[tuple[str, str]]:
-    rows: list[tuple[str, str]] = []
-    for key in sorted(parameters):
-        value = parameters[key]
-        if isinstance(value, Mapping):
-            rows += _flat(value, f"{prefix}{key}.")
-        else:
-            text = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
-            rows.append((f"{prefix}{key}", text))
-    return rows
-
-
 def _triples(title: str, triples: Sequence[Triple]) -> str:
     if not triples:
-        return f"<p>{_e(title)}: none.</p>"
-    return f"<p>{_e(title)}:</p>" + _table(("a1", "relation", "a2"), triples)
+        return f"<p>{escape(title)}: none.</p>"
+    return f"<p>{escape(title)}:</p>" + table(("a1", "relation", "a2"), triples)
 
 
 def _sttc_row(c: STTC) -> tuple[str, str, str, str]:
-    return (c.a1, c.relation, c.a2, _num(c.degree))
+    return (c.a1, c.relation, c.a2, num(c.degree))
 
 
 def _metrics_html(result: Score, truth: Truth) -> str:
     rows = [
-        ("precision", _num(result.precision)),
-        ("recall", _num(result.recall)),
+        ("precision", num(result.precision)),
+        ("recall", num(result.recall)),
         ("true positives", str(result.tp)),
         ("false positives (entailed ones included)", str(result.fp)),
         ("false negatives", str(result.fn)),
@@ -227,13 +173,13 @@ def _metrics_html(result: Score, truth: Truth) -> str:
         for i, j in truth.subtask_precedences
     ]
     return (
-        f"<h2>Metrics against the truth of {_e(truth.task)}</h2>"
-        + _table(("metric", "value"), rows)
+        f"<h2>Metrics against the truth of {escape(truth.task)}</h2>"
+        + table(("metric", "value"), rows)
         + _triples("False negatives (truth STTCs not inferred)", result.false_negatives)
         + _triples("Entailed false positives (implied by the truth)", result.entailed_fps)
         + "<p>Subtasks of the truth:</p>"
-        + _table(("subtask", "actions"), true_subtasks)
-        + (_table(("subtask", "", "subtask"), order) if order else "")
+        + table(("subtask", "actions"), true_subtasks)
+        + (table(("subtask", "", "subtask"), order) if order else "")
     )
 
 
@@ -257,9 +203,9 @@ def _sttcs_html(model: TaskConstraints, scored: tuple[Score, Truth] | None) -> s
     ]
     return (
         f"<h2>STTCs ({len(model.sttcs)}, in the order chosen)</h2>"
-        + _table(head, rows, classes)
+        + table(head, rows, classes)
         + f"<h2>Dropped candidates ({len(model.dropped)})</h2>"
-        + _table(("a1", "relation", "a2", "degree", "conflicts with"), dropped)
+        + table(("a1", "relation", "a2", "degree", "conflicts with"), dropped)
     )
 
 
@@ -273,35 +219,24 @@ def _structure_html(model: TaskConstraints) -> str:
             s.a2,
             s.keypoints,
             f"{s.mean:.3f} ± {s.std:.3f}",
-            _num(s.weight),
+            num(s.weight),
             str(s.n),
         )
         for s in model.ssttcs
     ]
     durations = [
-        (a, str(int(d["n"])), *(_num(float(d[k])) for k in ("mean", "std", "min", "max")))
+        (a, str(int(d["n"])), *(num(float(d[k])) for k in ("mean", "std", "min", "max")))
         for a, d in sorted(model.durations.items())
     ]
     return (
         f"<h2>Subtasks ({len(model.subtasks)})</h2>"
-        + _table(("subtask", "actions"), subtasks)
-        + (_table(("subtask", "", "subtask"), order) if order else "<p>No precedences.</p>")
+        + table(("subtask", "actions"), subtasks)
+        + (table(("subtask", "", "subtask"), order) if order else "<p>No precedences.</p>")
         + f"<h2>SSTTCs ({len(model.ssttcs)})</h2>"
-        + _table(("a1", "relation", "a2", "keypoints", "mean ± std [s]", "weight", "n"), ssttcs)
+        + table(("a1", "relation", "a2", "keypoints", "mean ± std [s]", "weight", "n"), ssttcs)
         + "<h2>Durations [s]</h2>"
-        + _table(("action", "n", "mean", "std", "min", "max"), durations)
+        + table(("action", "n", "mean", "std", "min", "max"), durations)
     )
-
-
-def _figures_html(pictures: Sequence[tuple[str, str, bytes]]) -> str:
-    parts = ["<h2>Pictures</h2>"]
-    for name, caption, png in pictures:
-        data = base64.b64encode(png).decode("ascii")
-        parts.append(
-            f'<figure><img alt="{_e(caption)}" src="data:image/png;base64,{data}">'
-            f"<figcaption>{_e(caption)} (<code>{_e(name)}</code>)</figcaption></figure>"
-        )
-    return "\n".join(parts)
 
 
 def _html(
@@ -311,23 +246,20 @@ def _html(
     scored: tuple[Score, Truth] | None,
     pictures: Sequence[tuple[str, str, bytes]],
 ) -> str:
-    notes_html = "".join(f'<li class="note">{_e(n)}</li>' for n in notes)
-    return "\n".join(
+    notes_html = "".join(f'<li class="note">{escape(n)}</li>' for n in notes)
+    return page(
+        "ttm-pipe report",
         [
-            '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">',
-            "<title>ttm-pipe report</title>",
-            f"<style>{_CSS}</style></head><body>",
             "<h1>Temporal task model</h1>",
-            _table(("input", "path", "sha256"), inputs),
+            table(("input", "path", "sha256"), inputs),
             f"<ul>{notes_html}</ul>" if notes else "",
             "<h2>Parameters</h2>",
-            _table(("parameter", "value"), _flat(model.parameters)),
+            table(("parameter", "value"), flat(model.parameters)),
             _metrics_html(*scored) if scored is not None else "",
             _sttcs_html(model, scored),
             _structure_html(model),
-            _figures_html(pictures),
-            "</body></html>\n",
-        ]
+            figures_html(pictures),
+        ],
     )
 
 
@@ -339,24 +271,24 @@ def _pictures(
     demos: int,
 ) -> list[tuple[str, str, bytes]]:
     """(file name, caption, PNG) of every picture."""
-    pictures = [("graph.png", "The constraint graph", _png(constraint_graph_figure(model)))]
+    pictures = [("graph.png", "The constraint graph", png_bytes(constraint_graph_figure(model)))]
     names = {"graph.png", "timeline.png"}
     eps = float(model.parameters.get("epsilon", 0.1))
     for a1, a2 in chosen:
         pair = apkm.pair(a1, a2) if apkm is not None else None
         if pair is None:
             continue
-        name, k = f"gmm_{_safe(a1)}__{_safe(a2)}.png", 1
+        name, k = f"gmm_{safe_name(a1)}__{safe_name(a2)}.png", 1
         while name in names:  # two ids with the same safe name
             k += 1
-            name = f"gmm_{_safe(a1)}__{_safe(a2)}_{k}.png"
+            name = f"gmm_{safe_name(a1)}__{safe_name(a2)}_{k}.png"
         names.add(name)
         caption = f"The GMMs of ({a1}, {a2}), equality margin {eps:g} s"
-        pictures.append((name, caption, _png(gmm_panel(pair, eps))))
+        pictures.append((name, caption, png_bytes(gmm_panel(pair, eps))))
     if keypoints is not None and demos > 0:
         shown = sorted(keypoints["demo_id"].unique())[:demos]
         caption = f"The first {len(shown)} demonstrations"
-        pictures.append(("timeline.png", caption, _png(timeline_figure(keypoints, shown))))
+        pictures.append(("timeline.png", caption, png_bytes(timeline_figure(keypoints, shown))))
     return pictures
 
 
@@ -436,9 +368,9 @@ def report(
     with atomic_output(output_dir / "metrics.json") as tmp:
         text = json.dumps(_metrics(model, inputs, result), indent=1, allow_nan=False)
         tmp.write_text(text + "\n", encoding="utf-8")
-    page = _html(model, inputs, found.notes, scored, pictures)
+    text = _html(model, inputs, found.notes, scored, pictures)
     with atomic_output(output_dir / "report.html") as tmp:  # last: the set is complete
-        tmp.write_text(page, encoding="utf-8")
+        tmp.write_text(text, encoding="utf-8")
     return ReportResult(
         html=output_dir / "report.html",
         metrics=output_dir / "metrics.json",

@@ -13,6 +13,7 @@ from pipeline.plots.evaluation import (
     correct_scenarios_figure,
     curve_statistics,
     learning_curve_figure,
+    parameter_sweep_figure,
 )
 
 
@@ -78,3 +79,39 @@ def test_correct_scenarios_get_one_panel_per_dataset() -> None:
     assert np.asarray(lines["APKM"].get_ydata()).tolist() == [1, 2]
     assert np.asarray(lines["symbolic baseline"].get_ydata()).tolist() == [1, 1]
     figure.savefig(io.BytesIO(), format="png")
+
+
+def test_the_sweep_figure_draws_the_final_figures_against_the_parameter() -> None:
+    # Given in an unsorted order: the lines run along the parameter all the same.
+    sweep = pd.DataFrame(
+        {
+            "tau": [0.9, 0.5, 0.9, 0.5],
+            "method": ["apkm", "apkm", "symbolic", "symbolic"],
+            "step": [6] * 4,
+            "scenarios": [3] * 4,
+            "precision_mean": [1.0, 0.8, 0.9, 0.7],
+            "precision_std": [0.0, 0.1, 0.05, 0.2],
+            "recall_mean": [1.0] * 4,
+            "recall_std": [0.0] * 4,
+            "correct": [3, 1, 2, 0],
+        }
+    )
+    figure = parameter_sweep_figure(sweep, "tau", "pouring")
+    scores, correct = figure.axes
+    assert scores.get_title() == "pouring: after 6 demonstrations (bands: one std)"
+    assert correct.get_title() == "pouring: correct learning scenarios of 3"
+    lines = {line.get_label(): line for line in scores.get_lines()}
+    assert np.asarray(lines["precision (APKM)"].get_xdata()).tolist() == [0.5, 0.9]
+    assert np.asarray(lines["precision (APKM)"].get_ydata()).tolist() == [0.8, 1.0]
+    assert np.asarray(lines["precision (symbolic baseline)"].get_ydata()).tolist() == [0.7, 0.9]
+    bands = [c for c in scores.collections if isinstance(c, PolyCollection)]
+    assert len(bands) == 4
+    # The symbolic precision band at tau 0.5 spans 0.7 -+ 0.2.
+    ys = np.asarray(bands[2].get_paths()[0].vertices)
+    at_start = ys[np.isclose(ys[:, 0], 0.5), 1]
+    assert min(at_start) == pytest.approx(0.5)
+    assert max(at_start) == pytest.approx(0.9)
+    counts = {line.get_label(): line for line in correct.get_lines()}
+    assert np.asarray(counts["APKM"].get_ydata()).tolist() == [1, 3]
+    assert np.asarray(counts["symbolic baseline"].get_ydata()).tolist() == [0, 2]
+    figure.savefig(io.BytesIO(), format="svg")

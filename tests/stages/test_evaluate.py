@@ -62,22 +62,31 @@ COLUMNS = {
 }
 
 
+def write_labels(folder: Path, demos: int = 10) -> Path:
+    """Write ``folder``: one CSV label file of planner demonstrations of pouring."""
+    folder.mkdir()
+    spec = read_task_spec(ROOT / "sample_logs" / "specs" / "pouring.toml")
+    sampled = sample_demonstrations(spec, demos, seed=3)
+    write_csv(folder / "labels.csv", [o for d in sampled for o in d.observations])
+    return folder
+
+
+def write_keypoints(labels: Path) -> Path:
+    """Extract the keypoint table of ``labels`` beside it."""
+    out = labels.parent / "keypoints.parquet"
+    extract([labels], out, show_progress=False)
+    return out
+
+
 @pytest.fixture(scope="module")
 def labels(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A folder with one CSV label file of ten planner demonstrations."""
-    folder = tmp_path_factory.mktemp("pouring") / "labels"
-    folder.mkdir()
-    spec = read_task_spec(ROOT / "sample_logs" / "specs" / "pouring.toml")
-    demos = sample_demonstrations(spec, 10, seed=3)
-    write_csv(folder / "labels.csv", [o for d in demos for o in d.observations])
-    return folder
+    return write_labels(tmp_path_factory.mktemp("pouring") / "labels")
 
 
 @pytest.fixture(scope="module")
 def keypoints(labels: Path) -> Path:
-    out = labels.parent / "keypoints.parquet"
-    extract([labels], out, show_progress=False)
-    return out
+    return write_keypoints(labels)
 
 
 @pytest.fixture(scope="module")
@@ -156,7 +165,8 @@ def test_two_jobs_give_the_table_of_one(
         lines[1],
     )
     assert lines[2].startswith("evaluate: symbolic after 8 demonstrations: precision ")
-    assert len(lines) == 3
+    assert lines[3] == f"evaluate: report -> {out / 'report.html'}"
+    assert len(lines) == 4
     assert pq.read_table(out / "evaluation.parquet").equals(reference)
 
 

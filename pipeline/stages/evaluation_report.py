@@ -1,0 +1,322 @@
+"""The evaluation's report: learning curves, correct scenarios and final figures.
+
+Reads one or more folders written by ``ttm-pipe evaluate`` (:mod:`pipeline.io.evaluation`:
+``evaluation.json`` and the finished ``evaluation.parquet``), one dataset each, and
+writes into an output folder:
+
+- ``learning_curve_<dataset>.png`` and ``.svg``: mean precision and recall with bands
+  of one std against the number of demonstrations, both methods
+  (:func:`~pipeline.plots.evaluation.learning_curve_figure`);
+- ``correct_scenarios.png`` and ``.svg``: correct learning scenarios against the number
+  of demonstrations, one panel per dataset
+  (:func:`~pipeline.plots.evaluation.correct_scenarios_figure`);
+- ``summary.csv``: the final figures (:func:`final_figures`) of every dataset;
+- ``report.html``, last: one self-contained page with each run's inputs and parameters,
+  the figures as PNG data URIs and the table of final figures.
+
+A dataset is named by the truth's task that ``evaluation.json`` records, else by its
+folder; datasets of the same name are told apart by their folders. The same inputs give
+the same bytes (:mod:`pipeline.stages.htmlreport`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Final
+
+import pandas as pd
+
+from pipeline.errors import InputError
+from pipeline.io.atomic import atomic_output
+from pipeline.io.evaluation import (
+    RUN_FILE,
+    TABLE_FILE,
+    read_evaluation_run,
+    read_evaluation_table,
+)
+from pipeline.plots.evaluation import (
+    correct_scenarios_figure,
+    curve_statistics,
+    learning_curve_figure,
+)
+from pipeline.stages.htmlreport import (
+    escape,
+    figures_html,
+    flat,
+    num,
+    page,
+    png_bytes,
+    safe_name,
+    svg_bytes,
+    table,
+)
+
+__all__ = [
+    "REPORT_FILE",
+    "SUMMARY_FILE",
+    "SUMMARY_STEPS",
+    "EvaluationReportResult",
+    "EvaluationRun",
+    "evaluation_report",
+    "final_figures",
+    "read_evaluation_folder",
+    "summary_steps",
+]
+
+SUMMARY_STEPS: Final = (1, 5, 10, 20, 50)
+"""The steps the final figures show besides the last (those a scenario reaches)."""
+
+SUMMARY_FILE: Final = "summary.csv"
+REPORT_FILE: Final = "report.html"
+_COLUMNS: Final = (
+    "dataset",
+    "method",
+    "step",
+    "scenarios",
+    "precision_mean",
+    "precision_std",
+    "recall_mean",
+    "recall_std",
+    "correct",
+    "fp",
+    "entailed_fp",
+)
+
+
+@dataclass(frozen=True, slots=True)
+class EvaluationRun:
+    """A finished evaluation as the report reads it.
+
+    Attributes:
+        folder: The evaluation's folder.
+        run: Its ``evaluation.json`` (without the schema tag).
+        table: Its ``evaluation.parquet``: one row per scenario, step and method.
+    """
+
+    folder: Path
+    run: dict[str, Any]
+    table: pd.DataFrame
+
+    @property
+    def name(self) -> str:
+        """The truth's task recorded in ``evaluation.json``, else the folder's name."""
+        task = self.run.get("task")
+        return str(task) if task else self.folder.resolve().name
+
+
+@dataclass(frozen=True, slots=True)
+class EvaluationReportResult:
+    """What an evaluation report wrote.
+
+    Attributes:
+        html: ``report.html``.
+        summary: ``summary.csv``.
+        figures: The PNG and SVG files, in the order the report shows them.
+        datasets: The datasets' names, in the order of the runs given.
+        final: The rows of ``summary.csv`` (:func:`final_figures`, with ``dataset``).
+    """
+
+    html: Path
+    summary: Path
+    figures: tuple[Path, ...]
+    datasets: tuple[str, ...]
+    final: pd.DataFrame
+
+
+def read_evaluation_folder(folder: Path) -> EvaluationRun:
+    """Read a finished evaluation's folder.
+
+    Raises:
+        InputError: The folder is missing, holds no evaluation, an unfinished one (no
+            ``evaluation.parquet`` yet), or files that are unreadable or do not belong
+            together.
+    """
+    if not folder.is_dir():
+        raise InputError(folder, "no such folder (an output folder of ttm-pipe evaluate)")
+    run_file, table_file = folder / RUN_FILE, folder / TABLE_FILE
+    if not table_file.is_file():
+        reason = (
+            f"an unfinished evaluation: no {TABLE_FILE} yet (run the same ttm-pipe "
+            "evaluate again to finish it)"
+            if run_file.is_file()
+            else f"not an evaluation's folder: no {RUN_FILE}, no {TABLE_FILE}"
+        )
+        raise InputError(folder, reason)
+    run = read_evaluation_run(run_file)
+    return EvaluationRun(folder, run, read_evaluation_table(table_file, run).to_pandas())
+
+
+def summary_steps(last: int) -> tuple[int, ...]:
+    """The steps of the final figures for scenarios of ``last`` demonstrations.
+
+    >>> summary_steps(100), summary_steps(8), summary_steps(1)
+    ((1, 5, 10, 20, 50, 100), (1, 5, 8), (1,))
+    """
+    return (*(s for s in SUMMARY_STEPS if s < last), last)
+
+
+def final_figures(scores: pd.DataFrame) -> pd.DataFrame:
+    """Per method, at the steps of :func:`summary_steps`: the figures over the scenarios.
+
+    Columns: method, step, scenarios, precision_mean, precision_std, recall_mean,
+    recall_std (population std, as :func:`~pipeline.plots.evaluation.curve_statistics`),
+    correct (correct learning scenarios), fp (false positives summed over the
+    scenarios, entailed ones included) and entailed_fp (those of them the truth
+    entails).
+
+    >>> t = pd.DataFrame(
+    ...     {
+    ...         "scenario": [0, 1, 0, 1],
+    ...         "step": [1, 1, 2, 2],
+    ...         "method": ["apkm"] * 4,
+    ...         "precision": [0.5, 1.0, 1.0, 1.0],
+    ...         "recall": [1.0] * 4,
+    ...         "correct": [False, True, True, True],
+    ...         "fp": [2, 0, 1, 0],
+    ...         "entailed_fp": [1, 0, 1, 0],
+    ...     }
+    ... )
+    >>> f = final_figures(t)
+    >>> [f[c].tolist() for c in ("step", "precision_mean", "correct", "fp", "entailed_fp")]
+    [[1, 2], [0.75, 1.0], [1, 2], [2, 1], [1, 1]]
+    """
+    steps = summary_steps(int(scores["step"].max()))
+    stats = curve_statistics(scores)
+    fps = scores.groupby(["method", "step"], sort=True)[["fp", "entailed_fp"]].sum()
+    merged = stats.merge(fps.reset_index(), on=["method", "step"])
+    merged = merged[merged["step"].isin(steps)].reset_index(drop=True)
+    merged[["fp", "entailed_fp"]] = merged[["fp", "entailed_fp"]].astype(int)
+    return merged[list(_COLUMNS[1:])]
+
+
+def _names(runs: Sequence[EvaluationRun]) -> list[str]:
+    """Each run's name; where names clash, the folders', then numbered."""
+    names = [r.name for r in runs]
+    names = [
+        r.folder.resolve().name if names.count(n) > 1 else n
+        for r, n in zip(runs, names, strict=True)
+    ]
+    unique: list[str] = []
+    for n in names:
+        k, name = 1, n
+        while name in unique:
+            k += 1
+            name = f"{n} ({k})"
+        unique.append(name)
+    return unique
+
+
+def _inputs_html(name: str, run: EvaluationRun) -> str:
+    doc = run.run
+    inputs = [
+        ("evaluation", str(run.folder), ""),
+        ("dataset", doc["dataset"]["path"], doc["dataset"]["sha256"]),
+        ("truth", doc["truth"]["path"], doc["truth"]["sha256"]),
+    ]
+    about = [
+        ("demonstrations in the dataset", str(doc["demonstrations"])),
+        ("ttm-pipe", doc["ttm_pipe"]),
+        *flat(doc["parameters"]),
+    ]
+    return (
+        f"<h2>{escape(name)}</h2>"
+        + table(("input", "path", "sha256"), inputs)
+        + table(("parameter", "value"), about)
+    )
+
+
+def _final_html(final: pd.DataFrame) -> str:
+    rows = [
+        (
+            r["dataset"],
+            r["method"],
+            str(r["step"]),
+            f"{num(r['precision_mean'])} ± {num(r['precision_std'])}",
+            f"{num(r['recall_mean'])} ± {num(r['recall_std'])}",
+            f"{r['correct']} of {r['scenarios']}",
+            str(r["fp"]),
+            str(r["entailed_fp"]),
+        )
+        for r in final.to_dict("records")
+    ]
+    head = (
+        "dataset",
+        "method",
+        "demonstrations",
+        "precision (mean ± std)",
+        "recall (mean ± std)",
+        "correct scenarios",
+        "FPs",
+        "of them entailed",
+    )
+    note = (
+        "<p>Over the scenarios, after the given number of demonstrations (std: over "
+        "the scenarios, ddof 0). FPs: the false positives of all scenarios at that step, "
+        "the truth's entailed ones included; of them entailed: those the truth entails "
+        "by composition.</p>"
+    )
+    return "<h2>Final figures</h2>" + note + table(head, rows)
+
+
+def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationReportResult:
+    """Write the figures, ``summary.csv`` and ``report.html`` of evaluations.
+
+    Args:
+        runs: Output folders of ``ttm-pipe evaluate``, one dataset each (at least one).
+        output_dir: Folder to write into (made if missing; may be a run's own folder);
+            other files in it are kept.
+
+    Raises:
+        InputError: A folder holds no finished evaluation, or its files are unreadable.
+        ValueError: ``runs`` is empty (a bug of the caller).
+        OutputError: A file cannot be written.
+    """
+    if not runs:
+        msg = "an evaluation report needs at least one evaluation"
+        raise ValueError(msg)
+    read = [read_evaluation_folder(Path(folder)) for folder in runs]
+    names = _names(read)
+    tables = dict(zip(names, (r.table for r in read), strict=True))
+
+    pictures: list[tuple[str, str, bytes, bytes]] = []  # stem, caption, PNG, SVG
+    for name, scores in tables.items():
+        figure = learning_curve_figure(scores, name)
+        caption = f"{name}: mean precision and recall against the number of demonstrations"
+        stem = f"learning_curve_{safe_name(name)}"
+        pictures.append((stem, caption, png_bytes(figure), svg_bytes(figure)))
+    figure = correct_scenarios_figure(tables)
+    caption = "Correct learning scenarios (subtasks and precedences right), per dataset"
+    pictures.append(("correct_scenarios", caption, png_bytes(figure), svg_bytes(figure)))
+
+    final = pd.concat(
+        [final_figures(scores).assign(dataset=name) for name, scores in tables.items()],
+        ignore_index=True,
+    )[list(_COLUMNS)]
+
+    written: list[Path] = []
+    for stem, _, png, svg in pictures:
+        for suffix, data in ((".png", png), (".svg", svg)):
+            with atomic_output(output_dir / f"{stem}{suffix}") as tmp:
+                tmp.write_bytes(data)
+            written.append(output_dir / f"{stem}{suffix}")
+    summary = output_dir / SUMMARY_FILE
+    with atomic_output(summary) as tmp:
+        final.to_csv(tmp, index=False, float_format="%.6f", lineterminator="\n")
+    sections = [
+        "<h1>Learning scenarios</h1>",
+        *(_inputs_html(name, run) for name, run in zip(names, read, strict=True)),
+        figures_html([(f"{s}.png", c, png) for s, c, png, _ in pictures], "Figures"),
+        _final_html(final),
+    ]
+    html = output_dir / REPORT_FILE
+    with atomic_output(html) as tmp:  # last: the set is complete
+        tmp.write_text(page("ttm-pipe evaluation", sections), encoding="utf-8")
+    return EvaluationReportResult(
+        html=html,
+        summary=summary,
+        figures=tuple(written),
+        datasets=tuple(names),
+        final=final,
+    )

@@ -1,0 +1,241 @@
+"""The evaluation's report: figures, summary.csv and report.html of evaluate's folders.
+
+The evaluations are small real ones (pouring, the planner's demonstrations of
+``test_evaluate``): three scenarios of six demonstrations, and a second of other seeds.
+Their final figures are recomputed here from ``evaluation.parquet`` with pandas.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import shutil
+import struct
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import error_line
+from test_evaluate import TRUTH, write_keypoints, write_labels
+from typer.testing import Result
+
+from pipeline.errors import InputError
+from pipeline.stages.evaluate import EvaluateOptions, evaluate
+from pipeline.stages.evaluation_report import evaluation_report
+
+Cli = Callable[..., Result]
+
+FIGURES = [
+    "correct_scenarios.png",
+    "correct_scenarios.svg",
+    "learning_curve_pouring.png",
+    "learning_curve_pouring.svg",
+]
+
+
+@pytest.fixture(scope="module")
+def keypoints(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_keypoints(write_labels(tmp_path_factory.mktemp("pouring") / "labels"))
+
+
+@pytest.fixture(scope="module")
+def evaluation(keypoints: Path) -> Path:
+    """The folder of an evaluation of 3 scenarios x 6 demonstrations, with its report."""
+    out = keypoints.parent / "ev"
+    options = EvaluateOptions(scenarios=3, demos=6)
+    result = evaluate(keypoints, TRUTH, out, options, jobs=1, show_progress=False)
+    assert result.report == out / "report.html"
+    return out
+
+
+@pytest.fixture(scope="module")
+def other(keypoints: Path) -> Path:
+    """A second, smaller evaluation of the same dataset (other draws)."""
+    out = keypoints.parent / "other"
+    options = EvaluateOptions(scenarios=2, demos=4, seed=7)
+    evaluate(keypoints, TRUTH, out, options, jobs=1, show_progress=False)
+    return out
+
+
+def expected_rows(folder: Path) -> pd.DataFrame:
+    """The final figures, from the table by hand: steps 1, 5 and the last."""
+    table = pd.read_parquet(folder / "evaluation.parquet")
+    last = table["step"].max()
+    rows = []
+    for (method, step), group in table.groupby(["method", "step"]):
+        if step not in {1, 5, last}:
+            continue
+        rows.append(
+            {
+                "method": method,
+                "step": step,
+                "scenarios": group["scenario"].nunique(),
+                "precision_mean": group["precision"].mean(),
+                "precision_std": np.std(group["precision"].to_numpy()),
+                "recall_mean": group["recall"].mean(),
+                "recall_std": np.std(group["recall"].to_numpy()),
+                "correct": int(group["correct"].sum()),
+                "fp": int(group["fp"].sum()),
+                "entailed_fp": int(group["entailed_fp"].sum()),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def test_evaluate_leaves_the_report_and_every_figure(evaluation: Path) -> None:
+    names = {p.name for p in evaluation.iterdir()}
+    assert {"report.html", "summary.csv", *FIGURES} <= names
+    for name in FIGURES:
+        data = (evaluation / name).read_bytes()
+        assert data.startswith(b"\x89PNG" if name.endswith(".png") else b"<?xml")
+    assert json.loads((evaluation / "evaluation.json").read_text())["task"] == "pouring"
+
+
+def test_the_report_embeds_the_figures_and_nothing_else(evaluation: Path) -> None:
+    page = (evaluation / "report.html").read_text(encoding="utf-8")
+    assert "http" not in page
+    assert "<script" not in page
+    assert "url(" not in page
+    sources = re.findall(r'src="data:image/png;base64,([^"]*)"', page)
+    assert len(sources) == len(re.findall(r"src=", page)) == 2
+    embedded = [base64.b64decode(s) for s in sources]
+    assert embedded == [
+        (evaluation / "learning_curve_pouring.png").read_bytes(),
+        (evaluation / "correct_scenarios.png").read_bytes(),
+    ]
+    assert f"<td>dataset</td><td>{evaluation.parent / 'keypoints.parquet'}</td>" in page
+    assert '<td>scenarios</td><td class="num">3</td>' in page
+    assert '<td>tau</td><td class="num">0.95</td>' in page
+
+
+def test_the_final_figures_are_those_of_the_table(evaluation: Path) -> None:
+    expected = expected_rows(evaluation)
+    assert sorted(set(expected["step"])) == [1, 5, 6]
+    summary = pd.read_csv(evaluation / "summary.csv")
+    assert set(summary["dataset"]) == {"pouring"}
+    got = summary.drop(columns="dataset")
+    assert list(got.columns) == list(expected.columns)
+    assert got[["method", "step"]].to_numpy().tolist() == (
+        expected[["method", "step"]].to_numpy().tolist()
+    )
+    for column in expected.columns[2:]:
+        assert got[column].to_numpy() == pytest.approx(expected[column].to_numpy(), abs=1e-6)
+    page = (evaluation / "report.html").read_text(encoding="utf-8")
+    for r in expected.to_dict("records"):
+        cells = [
+            f"<td>pouring</td><td>{r['method']}</td>",
+            f'<td class="num">{r["step"]}</td>',
+            f'<td class="num">{r["precision_mean"]:.3f} ± {r["precision_std"]:.3f}</td>',
+            f'<td class="num">{r["recall_mean"]:.3f} ± {r["recall_std"]:.3f}</td>',
+            f"<td>{r['correct']} of 3</td>",
+            f'<td class="num">{r["fp"]}</td><td class="num">{r["entailed_fp"]}</td>',
+        ]
+        assert f"<tr>{''.join(cells)}</tr>" in page
+
+
+def test_the_same_evaluation_gives_the_same_bytes(evaluation: Path, tmp_path: Path) -> None:
+    for out in (tmp_path / "a", tmp_path / "b"):
+        result = evaluation_report([evaluation], out)
+        assert sorted(p.name for p in out.iterdir()) == sorted(
+            ["report.html", "summary.csv", *FIGURES]
+        )
+        assert [p.name for p in result.figures] == [*FIGURES[2:], *FIGURES[:2]]
+    for path in (tmp_path / "a").iterdir():
+        assert (tmp_path / "b" / path.name).read_bytes() == path.read_bytes(), path.name
+        # ... and the report evaluate left in its own folder.
+        assert (evaluation / path.name).read_bytes() == path.read_bytes(), path.name
+
+
+def png_width(path: Path) -> int:
+    """The width in pixels of a PNG (its IHDR chunk)."""
+    width: int = struct.unpack(">I", path.read_bytes()[16:20])[0]
+    return width
+
+
+def test_two_evaluations_give_two_panels_of_correct_scenarios(
+    cli: Cli, evaluation: Path, other: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "both"
+    result = cli("evaluation-report", evaluation, other, "-o", out)
+    assert result.exit_code == 0, result.output
+    # Both are pouring: the folders tell them apart.
+    assert result.stderr == (
+        f"evaluation-report: 2 datasets (ev, other) -> {out / 'report.html'}, "
+        f"{out / 'summary.csv'}\n"
+    )
+    assert sorted(p.name for p in out.glob("*.png")) == [
+        "correct_scenarios.png",
+        "learning_curve_ev.png",
+        "learning_curve_other.png",
+    ]
+    # One panel is 5.2 in wide at 100 dpi; the SVG keeps each title as a comment.
+    assert png_width(out / "correct_scenarios.png") == 2 * png_width(
+        evaluation / "correct_scenarios.png"
+    )
+    svg = (out / "correct_scenarios.svg").read_text(encoding="utf-8")
+    assert "<!-- ev: correct learning scenarios of 3 -->" in svg
+    assert "<!-- other: correct learning scenarios of 2 -->" in svg
+    summary = pd.read_csv(out / "summary.csv")
+    assert summary.groupby("dataset")["step"].max().to_dict() == {"ev": 6, "other": 4}
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert len(re.findall(r'src="data:image/png;base64,', page)) == 3
+
+
+def test_without_a_recorded_task_the_folder_names_the_dataset(
+    evaluation: Path, tmp_path: Path
+) -> None:
+    folder = tmp_path / "motor"
+    shutil.copytree(evaluation, folder)
+    run = json.loads((folder / "evaluation.json").read_text())
+    del run["task"]  # as evaluation.json was before it recorded one
+    (folder / "evaluation.json").write_text(json.dumps(run))
+    result = evaluation_report([folder], tmp_path / "out")
+    assert result.datasets == ("motor",)
+    assert (tmp_path / "out" / "learning_curve_motor.svg").is_file()
+
+
+@pytest.mark.parametrize(
+    ("keep", "reason"),
+    [
+        (
+            ["evaluation.json", "scenarios"],
+            (
+                "an unfinished evaluation: no evaluation.parquet yet (run the same ttm-pipe "
+                "evaluate again to finish it)"
+            ),
+        ),
+        ([], "not an evaluation's folder: no evaluation.json, no evaluation.parquet"),
+    ],
+)
+def test_a_folder_without_a_table_is_one_error_line(
+    cli: Cli, evaluation: Path, tmp_path: Path, keep: list[str], reason: str
+) -> None:
+    folder = tmp_path / "ev"
+    folder.mkdir()
+    for name in keep:
+        source = evaluation / name
+        if source.is_dir():
+            shutil.copytree(source, folder / name)
+        else:
+            shutil.copyfile(source, folder / name)
+    out = tmp_path / "out"
+    line = error_line(cli("evaluation-report", evaluation, folder, "-o", out))
+    assert line == f"error: {folder}: {reason}"
+    assert not out.exists()
+
+
+def test_a_missing_folder_and_a_foreign_table_are_input_errors(
+    evaluation: Path, other: Path, tmp_path: Path
+) -> None:
+    with pytest.raises(InputError, match="no such folder") as caught:
+        evaluation_report([tmp_path / "nowhere"], tmp_path / "out")
+    assert caught.value.path == tmp_path / "nowhere"
+    mixed = tmp_path / "mixed"
+    shutil.copytree(evaluation, mixed)
+    shutil.copyfile(other / "evaluation.parquet", mixed / "evaluation.parquet")
+    with pytest.raises(InputError, match="holds the scores of another evaluation"):
+        evaluation_report([mixed], tmp_path / "out")
+    assert not (tmp_path / "out").exists()
