@@ -18,7 +18,7 @@ TIMELINES := $(foreach d,$(DATASETS),build/$(d)/timeline.png)
 REPORTS   := $(foreach d,$(DATASETS),build/$(d)/report/report.html)
 BENCHMARKS := pouring muesli motor_disassembly
 
-.PHONY: all venv test lint format sample-logs figures sweep clean
+.PHONY: all venv test lint format sample-logs figures sweep bench evaluate clean
 .DELETE_ON_ERROR:
 .SECONDEXPANSION:
 
@@ -61,14 +61,14 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
-	$(BIN)/ruff check pipeline tests sample_logs
-	$(BIN)/ruff format --check pipeline tests sample_logs
+	$(BIN)/ruff check pipeline tests sample_logs bench
+	$(BIN)/ruff format --check pipeline tests sample_logs bench
 	$(BIN)/mypy
 	$(BIN)/lint-imports
 
 format: $(STAMP)
-	$(BIN)/ruff format pipeline tests sample_logs
-	$(BIN)/ruff check --fix pipeline tests sample_logs
+	$(BIN)/ruff format pipeline tests sample_logs bench
+	$(BIN)/ruff check --fix pipeline tests sample_logs bench
 
 # Regenerate sample_logs/ with the real writer libraries and `ttm-pipe synth`
 # (deterministic).
@@ -80,6 +80,32 @@ sweep: $(foreach b,$(BENCHMARKS),build/$(b)/apkm.json)
 	$(TTM) sweep $(foreach b,$(BENCHMARKS),build/$(b)/apkm.json) \
 		$(foreach b,$(BENCHMARKS),--truth sample_logs/$(b)/truth.json) \
 		--taus 0.5:0.99:0.01 -o build/sweep
+
+# The performance benchmark (bench/bench.py): fits, learning steps, fit quality and
+# memory, measured side by side; the report on stdout, its figures in build/bench/bench.json.
+# BENCH_QUICK=1 shrinks it to iterate on; BENCH_FULL=1 runs the scikit-learn reference of
+# the learning scenario at every step instead of every 10th (about 30 minutes more).
+bench: $(STAMP) $(foreach b,$(BENCHMARKS),build/$(b)/keypoints.parquet)
+	$(BIN)/python bench/bench.py
+
+# The paper's evaluation (README, "Reproducing the paper"): 100 learning scenarios of
+# 100 demonstrations on the motor benchmark, 100 of 60 (all its demonstrations, in
+# random orders) on muesli, both methods; then one report comparing them. An
+# interrupted run resumes where it stopped.
+EVALUATION := build/evaluation
+evaluate: $(EVALUATION)/report.html
+
+$(EVALUATION)/motor_disassembly/evaluation.parquet: build/motor_disassembly/keypoints.parquet
+	$(TTM) evaluate $< --truth sample_logs/motor_disassembly/truth.json -o $(@D) \
+		--scenarios 100 --demos 100
+
+$(EVALUATION)/muesli/evaluation.parquet: build/muesli/keypoints.parquet
+	$(TTM) evaluate $< --truth sample_logs/muesli/truth.json -o $(@D) \
+		--scenarios 100 --demos 60
+
+$(EVALUATION)/report.html: $(EVALUATION)/motor_disassembly/evaluation.parquet \
+		$(EVALUATION)/muesli/evaluation.parquet
+	$(TTM) evaluation-report $(EVALUATION)/motor_disassembly $(EVALUATION)/muesli -o $(EVALUATION)
 
 # The pictures the README shows, from the bundled benchmarks.
 figures: $(foreach b,$(BENCHMARKS),build/$(b)/keypoints.parquet) sweep \

@@ -79,7 +79,8 @@ _RACE: Final = 1
 # it has grown by this factor since its last cold fit; the better fit of each N is
 # kept. Warm starts alone stay in the optimum they first found: over the steps of a
 # motor scenario 88% of their BICs were no worse than scikit-learn's, with these
-# refits 98% (the README's `make bench` figures).
+# refits 98%. (10 and 1.5 cost a fifth less, but a step of the pouring scenario in
+# tests/model/test_learning.py then falls to 91%.)
 _COLD_BELOW: Final = 20
 _REFIT_GROWTH: Final = 1.25
 # In a warm fit, an N whose BIC was this far above the set's best is only rescored. A
