@@ -29,6 +29,7 @@ from pipeline.errors import InputError
 from pipeline.io.atomic import atomic_output
 from pipeline.io.contracts import load_json_contract
 from pipeline.io.jsonartefact import read_json_artefact, write_json_artefact
+from pipeline.io.tables import read_tagged_table
 
 __all__ = [
     "EVALUATION_CONTRACT",
@@ -154,20 +155,10 @@ def read_evaluation_table(path: Path, run: Mapping[str, Any] | None = None) -> p
         InputError: The file is missing, not Parquet, not a score table of this
             version, or (with ``run``) of another run.
     """
-    if not path.is_file():
-        raise InputError(path, "no such file")
-    try:
-        table = pq.read_table(path)
-    except (pa.ArrowException, OSError) as err:
-        raise InputError(path, f"not a readable Parquet file: {err}") from err
+    table = read_tagged_table(
+        path, "score", _table_tag(), evaluation_schema(), str(TABLE_CONTRACT)
+    )
     metadata = table.schema.metadata or {}
-    tag = metadata.get(b"ttm.schema", b"").decode(errors="replace")
-    if tag != _table_tag():
-        msg = f"not a score table of version {_table_tag()} (found {tag or 'no tag'!r})"
-        raise InputError(path, msg)
-    if not table.schema.remove_metadata().equals(evaluation_schema()):
-        msg = f"columns do not match {TABLE_CONTRACT}: {table.schema.remove_metadata()}"
-        raise InputError(path, msg)
     if run is not None and metadata.get(b"ttm.run", b"").decode() != run_key(run):
         raise InputError(path, "holds the scores of another evaluation (ttm.run differs)")
     return table

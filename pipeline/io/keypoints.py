@@ -24,6 +24,7 @@ from pipeline.io.atomic import atomic_output
 from pipeline.io.contracts import load_json_contract
 from pipeline.io.messages import format_seconds
 from pipeline.io.records import Rejected, Segment
+from pipeline.io.tables import read_tagged_table
 from pipeline.model.actions import HANDS, action_id
 
 __all__ = [
@@ -234,25 +235,15 @@ def read_keypoints(path: Path | str) -> pd.DataFrame:
             version, or breaks a rule of the contract (naming the first bad row).
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "no such file")
-    try:
-        table = pq.read_table(path)
-    except (pa.ArrowException, OSError) as err:
-        raise InputError(path, f"not a readable Parquet file: {err}") from err
-    metadata = table.schema.metadata or {}
-    tag = metadata.get(b"ttm.schema", b"").decode(errors="replace")
-    if tag != _schema_tag():
-        msg = f"not a keypoint table of version {_schema_tag()} (found {tag or 'no tag'!r})"
-        raise InputError(path, msg)
-    if not table.schema.remove_metadata().equals(keypoint_schema()):
-        msg = f"columns do not match {KEYPOINTS_CONTRACT}: {table.schema.remove_metadata()}"
-        raise InputError(path, msg)
+    table = read_tagged_table(
+        path, "keypoint", _schema_tag(), keypoint_schema(), str(KEYPOINTS_CONTRACT)
+    )
     frame = table.to_pandas()
     violations = table_violations(frame)
     if violations:
         row, rule, reason = violations[0]
         raise InputError(path, f"breaks rule {rule}: {reason}", f"row {row}")
+    metadata = table.schema.metadata or {}
     frame.attrs["ttm.inputs"] = json.loads(metadata.get(b"ttm.inputs", b"[]"))
     frame.attrs["ttm.parameters"] = json.loads(metadata.get(b"ttm.parameters", b"{}"))
     return frame

@@ -44,8 +44,8 @@ from pipeline.model.inference import (
     relation_counts,
 )
 from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig
-from pipeline.model.scoring import Score, score, truth_closure
-from pipeline.model.truth import Truth, normalise
+from pipeline.model.scoring import Score, closure_of, score
+from pipeline.model.truth import Truth
 
 __all__ = [
     "METHODS",
@@ -313,8 +313,7 @@ def run_scenario(  # noqa: PLR0913 - the scenario's number and a progress hook, 
     """
     config = config or LearningConfig()
     learner = Learner(prepared, config)
-    wanted = [normalise(c.a1, c.relation, c.a2) for c in truth.sttcs]
-    closure = truth_closure(truth.actions, wanted)
+    closure = closure_of(truth)
     results = []
     for step, index in enumerate(order, start=1):
         learner.add(index)

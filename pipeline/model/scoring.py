@@ -35,6 +35,7 @@ __all__ = [
     "Score",
     "Triple",
     "Verdict",
+    "closure_of",
     "score",
     "score_dict",
     "truth_closure",
@@ -182,6 +183,15 @@ def truth_closure(
     return {(names[i], names[j]): m[i][j] for i in range(n) for j in range(i + 1, n)}
 
 
+def closure_of(truth: Truth) -> dict[tuple[str, str], int]:
+    """The :func:`truth_closure` of a truth's STTCs (what :func:`score` compares with).
+
+    Raises:
+        InfeasibleError: The truth's STTCs contradict each other.
+    """
+    return truth_closure(truth.actions, [normalise(c.a1, c.relation, c.a2) for c in truth.sttcs])
+
+
 _Order = set[tuple[frozenset[str], frozenset[str]]]
 
 
@@ -205,7 +215,7 @@ def score(
     sides: "S1 before S2 before S3" is the same order whether or not "S1 before S3" is
     stated too (the truth of a synthetic task lists it, a hand-written truth may not).
 
-    ``closure`` is the truth's :func:`truth_closure`, for callers that score many models
+    ``closure`` is the truth's :func:`closure_of`, for callers that score many models
     against one truth; it is computed when not given.
 
     Raises:
@@ -221,7 +231,7 @@ def score(
     fp = set(inferred) - set(tp) - set(hits)
     fn = [(a1, r, a2) for (a1, a2), r in wanted.items() if (a1, r, a2) not in inferred]
     if closure is None:
-        closure = truth_closure(truth.actions, [(a1, r, a2) for (a1, a2), r in wanted.items()])
+        closure = closure_of(truth)
     entailed = [t for t in fp if closure.get((t[0], t[2])) == mask([t[1]])]
 
     known = set(truth.actions)

@@ -58,8 +58,8 @@ from pipeline.model.learning import (
     scenario_order,
 )
 from pipeline.model.mixture import DEFAULT_MIN_STD, MixtureConfig
-from pipeline.model.scoring import truth_closure
-from pipeline.model.truth import Truth, normalise
+from pipeline.model.scoring import closure_of
+from pipeline.model.truth import Truth
 from pipeline.stages.evaluation_report import REPORT_FILE, SUMMARY_FILE, evaluation_report
 from pipeline.stages.extract import read_recordings
 from pipeline.stages.fit import DEFAULT_IGNORE, kept_observations, observation_columns
@@ -232,7 +232,7 @@ def _check_truth(truth: Truth, truth_path: Path, actions: set[str], dataset: Pat
         )
         raise InputError(truth_path, msg)
     try:
-        truth_closure(truth.actions, [normalise(c.a1, c.relation, c.a2) for c in truth.sttcs])
+        closure_of(truth)
     except InfeasibleError as err:
         raise InputError(truth_path, str(err)) from err
 

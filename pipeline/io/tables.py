@@ -1,0 +1,40 @@
+"""Reading the Parquet tables ttm-pipe writes: a schema tag and the columns of a contract."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from pipeline.errors import InputError
+
+__all__ = ["read_tagged_table"]
+
+
+def read_tagged_table(
+    path: Path, kind: str, tag: str, schema: pa.Schema, contract: str
+) -> pa.Table:
+    """Read ``path`` and check it is a ``kind`` table of version ``tag`` with ``schema``.
+
+    Every table we write records its contract's ``name/version`` under the
+    ``ttm.schema`` metadata key; ``contract`` names the schema file in messages.
+
+    Raises:
+        InputError: The file is missing, not Parquet, of another tag or other columns.
+    """
+    if not path.is_file():
+        raise InputError(path, "no such file")
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowException, OSError) as err:
+        raise InputError(path, f"not a readable Parquet file: {err}") from err
+    metadata = table.schema.metadata or {}
+    found = metadata.get(b"ttm.schema", b"").decode(errors="replace")
+    if found != tag:
+        msg = f"not a {kind} table of version {tag} (found {found or 'no tag'!r})"
+        raise InputError(path, msg)
+    if not table.schema.remove_metadata().equals(schema):
+        msg = f"columns do not match {contract}: {table.schema.remove_metadata()}"
+        raise InputError(path, msg)
+    return table
