@@ -77,11 +77,10 @@ _RACE: Final = 1
 # Warm starts (fit_sweeps): a set is also fitted cold while it has fewer samples than
 # this (small sets are cheap, and their optimum still moves a lot), and again each time
 # it has grown by this factor since its last cold fit; the better fit of each N is
-# kept. Warm starts alone stay in the optimum they first found (on a motor scenario
-# about 88-94% of their BICs were no worse than scikit-learn's, in a one-off
-# measurement); with these refits `make bench` measures 98.6%. 10 and 1.5 cost a fifth
-# less, but a step of the pouring scenario of tests/model/test_learning.py then falls
-# to 91%.
+# kept. Warm starts alone stay in the optimum they first found and fall short of the
+# quality bar; with these refits `make bench` measures 98.6% of BICs no worse than
+# scikit-learn's. 10 and 1.5 cost a fifth less, but a step of the pouring scenario of
+# tests/model/test_learning.py then falls to 91%.
 _COLD_BELOW: Final = 20
 _REFIT_GROWTH: Final = 1.25
 # In a warm fit, an N whose BIC was this far above the set's best is only rescored. A
