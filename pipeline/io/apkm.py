@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Final
 
@@ -14,7 +13,14 @@ from pipeline.model.allen import KEYPOINTS
 from pipeline.model.apkm import APKM, NS_DECIMALS, DurationStats, PairModel
 from pipeline.model.mixture import Mixture
 
-__all__ = ["APKM_CONTRACT", "InputRef", "read_apkm", "write_apkm"]
+__all__ = [
+    "APKM_CONTRACT",
+    "InputRef",
+    "duration_document",
+    "read_apkm",
+    "read_durations",
+    "write_apkm",
+]
 
 APKM_CONTRACT: Final = "apkm.schema.json"
 _TAG: Final = "apkm/1"
@@ -34,6 +40,25 @@ def _gmm(m: Mixture) -> dict[str, Any]:
     }
 
 
+def duration_document(d: DurationStats) -> dict[str, Any]:
+    """The JSON form of one action's statistics (``apkm.json`` and ``constraints.json``).
+
+    ``start`` and ``hands`` are left out when unknown (a model fitted before they were
+    recorded), so that such a model is written back as it was read.
+    """
+    doc: dict[str, Any] = {"n": d.n, "mean": d.mean, "std": d.std, "min": d.min, "max": d.max}
+    if d.start is not None:
+        doc["start"] = d.start
+    if d.hands:
+        doc["hands"] = dict(sorted(d.hands.items()))
+    return doc
+
+
+def read_durations(doc: dict[str, Any]) -> dict[str, DurationStats]:
+    """The statistics of a (schema-checked) ``durations`` object."""
+    return {a: DurationStats(**d) for a, d in doc.items()}
+
+
 def write_apkm(apkm: APKM, path: Path, source: InputRef) -> None:
     """Write ``apkm`` atomically, with the keypoint table it was fitted from."""
     doc = {
@@ -41,7 +66,7 @@ def write_apkm(apkm: APKM, path: Path, source: InputRef) -> None:
         "parameters": plain(dict(apkm.parameters)),
         "input": source,
         "actions": list(apkm.actions),
-        "durations": {a: asdict(d) for a, d in sorted(apkm.durations.items())},
+        "durations": {a: duration_document(d) for a, d in sorted(apkm.durations.items())},
         "pairs": [
             {
                 "a1": p.a1,
@@ -94,5 +119,5 @@ def read_apkm(path: Path) -> tuple[APKM, InputRef]:
             raise InputError(path, "the four sample sets differ in length", where)
         mixtures = {k: _mixture(item["gmms"][k], path, f"{where}/gmms/{k}") for k in KEYPOINTS}
         pairs[(a1, a2)] = PairModel(a1, a2, samples, mixtures)
-    durations = {a: DurationStats(**d) for a, d in doc["durations"].items()}
+    durations = read_durations(doc["durations"])
     return APKM(actions, pairs, durations, doc["parameters"]), doc["input"]

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from pipeline.errors import InputError
+from pipeline.io.apkm import duration_document, read_durations
 from pipeline.io.jsonartefact import plain, read_json_artefact, write_json_artefact
 from pipeline.model.allen import RELATIONS
 from pipeline.model.constraints import SSTTC, STTC, Dropped, PairDegrees, TaskConstraints
@@ -51,7 +52,7 @@ def constraints_document(model: TaskConstraints, source: dict[str, str]) -> dict
             }
             for s in model.ssttcs
         ],
-        "durations": {a: dict(d) for a, d in sorted(model.durations.items())},
+        "durations": {a: duration_document(d) for a, d in sorted(model.durations.items())},
     }
 
 
@@ -105,6 +106,6 @@ def read_constraints(path: Path) -> TaskConstraints:
             )
             for s in doc["ssttcs"]
         ),
-        durations=doc["durations"],
+        durations=read_durations(doc["durations"]),
         parameters=doc["parameters"],
     )

@@ -80,13 +80,21 @@ def _serial_map(
 
 @dataclass(frozen=True, slots=True)
 class DurationStats:
-    """Durations (s) of one action's observations."""
+    """Durations (s) of one action's observations, and where and when it was observed.
+
+    ``start`` is the mean start (s) from the first start of its demonstration and
+    ``hands`` counts the observations per hand: the planner (:mod:`pipeline.model.plan`)
+    puts the action on the hand that did it most and orders a hand's actions by them.
+    Both are ``None`` / empty in models fitted before they were recorded.
+    """
 
     n: int
     mean: float
     std: float
     min: float
     max: float
+    start: float | None = None
+    hands: Mapping[str, int] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True)
@@ -215,8 +223,13 @@ def fit_apkm(  # noqa: PLR0913 - the four parallel columns of the observations
     fitter: BatchFitter = fit_each,
     on_pair: Callable[[], None] | None = None,
     map: Mapper = _serial_map,  # noqa: A002 - the builtin it generalises
+    hand: Sequence[str] | None = None,
 ) -> APKM:
     """Fit the APKM of a set of observations (arrays as in :func:`keypoint_differences`).
+
+    ``start`` is measured from each demonstration's first start (the duration
+    statistics average it); ``hand``, aligned with the other columns, gives the
+    statistics their hand counts.
 
     ``fitter`` fits a batch of sample sets at once: scikit-learn one set after the other
     (:func:`~pipeline.model.mixture.fit_each`, the reference) or the batched EM of
@@ -252,10 +265,22 @@ def fit_apkm(  # noqa: PLR0913 - the four parallel columns of the observations
     durations = {}
     actions = np.asarray(action)
     length = np.asarray(end, dtype=np.float64) - np.asarray(start, dtype=np.float64)
+    starts = np.asarray(start, dtype=np.float64)
+    hands = np.asarray(hand if hand is not None else [""] * len(actions))
     for a in sorted(set(action)):
-        d = length[actions == a]
+        mine = actions == a
+        d = length[mine]
+        names, counts = np.unique(hands[mine], return_counts=True)
         durations[a] = DurationStats(
-            int(d.size), float(d.mean()), float(d.std()), float(d.min()), float(d.max())
+            int(d.size),
+            float(d.mean()),
+            float(d.std()),
+            float(d.min()),
+            float(d.max()),
+            start=float(starts[mine].mean()),
+            hands={str(h): int(c) for h, c in zip(names, counts, strict=True)}
+            if hand is not None
+            else {},
         )
     return APKM(tuple(sorted(set(action))), pairs, durations, {"mixture": config})
 

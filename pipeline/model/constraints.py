@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from pipeline.model.allen import Relation
+from pipeline.model.apkm import DurationStats
 
 __all__ = ["SSTTC", "STTC", "Dropped", "Method", "PairDegrees", "TaskConstraints"]
 
@@ -81,7 +82,7 @@ class TaskConstraints:
             list sorted by first action.
         subtask_precedences: (i, j): subtask i before subtask j.
         ssttcs: Subsymbolic constraints of the STTCs.
-        durations: action -> {"n", "mean", "std", "min", "max"} in seconds.
+        durations: action -> its duration statistics (s), mean start and hand counts.
         parameters: epsilon, tau, method, and the APKM's parameters.
     """
 
@@ -92,5 +93,5 @@ class TaskConstraints:
     subtasks: tuple[tuple[str, ...], ...]
     subtask_precedences: tuple[tuple[int, int], ...]
     ssttcs: tuple[SSTTC, ...]
-    durations: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    durations: Mapping[str, DurationStats] = field(default_factory=dict)
     parameters: Mapping[str, Any] = field(default_factory=dict)

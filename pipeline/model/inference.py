@@ -501,6 +501,6 @@ def infer_constraints(
         subtasks=subtasks,
         subtask_precedences=precedences,
         ssttcs=find_ssttcs(apkm, sttcs, epsilon),
-        durations={a: dataclasses.asdict(s) for a, s in sorted(apkm.durations.items())},
+        durations=dict(sorted(apkm.durations.items())),
         parameters=parameters,
     )

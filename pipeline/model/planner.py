@@ -25,23 +25,24 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from itertools import pairwise
-from typing import Final
+from typing import Final, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linprog
 
 from pipeline.errors import InfeasibleError, SpecError
 from pipeline.model.actions import HANDS, Hand, Observation
 from pipeline.model.allen import Keypoints, necessary_conditions, point_conditions
-from pipeline.model.stn import Bound, TemporalNetwork
+from pipeline.model.stn import Bound, TemporalNetwork, best_timing
 from pipeline.model.taskspec import ConstraintSpec, Distribution, ModeSpec, TaskSpec
 from pipeline.model.timebase import frame_to_ns
 
 __all__ = [
     "Demonstration",
     "Execution",
+    "HandOrderSearch",
     "PointIndex",
+    "Points",
     "enumerate_executions",
     "execution_network",
     "sample_demonstrations",
@@ -165,20 +166,44 @@ def _hand_actions(spec: TaskSpec, mode: ModeSpec) -> dict[Hand, list[str]]:
     return {h: [a for a in spec.action_ids if hands[a] in (h, "both")] for h in HANDS}
 
 
-class _Search:
-    """Depth-first search of the orders of each hand, pruned by consistency."""
+class Points(Protocol):
+    """Numbers the start and end point of each action in a temporal network."""
 
-    def __init__(self, index: PointIndex) -> None:
+    def start(self, action: str) -> int:
+        """Point of the action's start."""
+        ...
+
+    def end(self, action: str) -> int:
+        """Point of the action's end."""
+        ...
+
+
+class HandOrderSearch:
+    """Depth-first search of the orders of one hand's actions, pruned by consistency.
+
+    Orders come in the lexicographic order of the ``remaining`` list they start from.
+    ``conflict`` keeps the first conflict met, to explain a search that finds nothing;
+    after ``budget`` trial networks the search gives up with a :class:`SpecError`.
+    """
+
+    def __init__(self, index: Points, budget: int | None = None) -> None:
         self.index = index
         self.conflict: InfeasibleError | None = None
+        self.budget = budget
+        self.tried = 0
 
     def orders(
-        self, network: TemporalNetwork, hand: Hand, remaining: list[str], placed: tuple[str, ...]
+        self, network: TemporalNetwork, hand: str, remaining: list[str], placed: tuple[str, ...]
     ) -> Iterator[tuple[tuple[str, ...], TemporalNetwork]]:
+        """Yield each order of ``remaining`` after ``placed`` that keeps ``network`` consistent."""
         if not remaining:
             yield placed, network
             return
         for action in remaining:
+            self.tried += 1
+            if self.budget is not None and self.tried > self.budget:
+                msg = f"no order of the {hand} hand's actions found in {self.budget} tries"
+                raise SpecError(msg)
             rest = [a for a in remaining if a != action]
             trial = network.copy()
             try:
@@ -211,7 +236,7 @@ def enumerate_executions(spec: TaskSpec, limit: int = MAX_EXECUTIONS) -> tuple[E
             msg = f"mode {mode.name!r} admits no execution: {err}"
             raise InfeasibleError(msg, err.conflicts) from None
         actions = _hand_actions(spec, mode)
-        search = _Search(index)
+        search = HandOrderSearch(index)
         count = 0
         for left, after_left in search.orders(base, "left", actions["left"], ()):
             for right, _ in search.orders(after_left, "right", actions["right"], ()):
@@ -280,46 +305,6 @@ def _targets(
         value = _draw(rng, spec.subtask_gap, spec.min_gap)
         want(index.span(before)[1], index.span(after)[0], value, spec.subtask_gap)
     return targets
-
-
-def _timing(
-    network: TemporalNetwork, targets: Sequence[tuple[int, int, float, float]]
-) -> NDArray[np.float64]:
-    """Times (s) of all points meeting ``targets`` best within ``network``.
-
-    Variables are the n point times and one slack per target; the LP minimises the
-    weighted slacks subject to every bound of the network and
-    ``|t_j - t_i - target| <= slack``. The origin is fixed at 0.
-    """
-    n, k = network.n, len(targets)
-    rows: list[NDArray[np.float64]] = []
-    rhs: list[float] = []
-
-    def add_row(i: int, j: int, sign: float, limit: float, slack: int | None = None) -> None:
-        """Add the row ``sign * (t_j - t_i) - slack <= limit``."""
-        r = np.zeros(n + k)
-        r[j] += sign
-        r[i] -= sign
-        if slack is not None:
-            r[n + slack] = -1.0
-        rows.append(r)
-        rhs.append(limit)
-
-    for b in network.bounds:
-        if np.isfinite(b.hi):
-            add_row(b.i, b.j, 1.0, b.hi)
-        if np.isfinite(b.lo):
-            add_row(b.i, b.j, -1.0, -b.lo)
-    for u, (i, j, value, _) in enumerate(targets):
-        add_row(i, j, 1.0, value, u)
-        add_row(i, j, -1.0, -value, u)
-    cost = np.concatenate([np.zeros(n), [w for *_, w in targets]])
-    bounds = [(0.0, 0.0)] + [(None, None)] * (n - 1) + [(0.0, None)] * k
-    result = linprog(cost, A_ub=np.array(rows), b_ub=np.array(rhs), bounds=bounds, method="highs")
-    if result.status != 0 or result.x is None:  # pragma: no cover - consistent network
-        msg = f"timing LP failed: {result.message}"
-        raise RuntimeError(msg)
-    return np.asarray(result.x[:n], dtype=np.float64)
 
 
 def _observe(
@@ -396,7 +381,7 @@ def sample_demonstrations(
         k = candidates[int(rng.integers(len(candidates)))]
         if k not in networks:
             networks[k] = execution_network(spec, executions[k])
-        times = _timing(networks[k], _targets(spec, index, executions[k], rng))
+        times, _ = best_timing(networks[k], _targets(spec, index, executions[k], rng))
         demo_id = f"demo_{i + 1:0{width}d}"
         observations = _observe(spec, executions[k], times, rng, demo_id)
         demos.append(Demonstration(demo_id, mode.name, k, tuple(observations)))

@@ -21,12 +21,19 @@ from itertools import pairwise
 import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import linprog
 
 from pipeline.errors import InfeasibleError
 
-__all__ = ["Bound", "TemporalNetwork"]
+__all__ = ["Bound", "Target", "TemporalNetwork", "best_timing"]
 
 _TOL = 1e-9  # seconds: rounding of float bounds, far below any label resolution
+# Relative slack on the optimum when a second LP picks the earliest of the optimal
+# timings: above HiGHS's feasibility tolerance (1e-7), so the optimum stays feasible.
+_OPTIMUM_SLACK = 1e-7
+
+Target = tuple[int, int, float, float]
+"""``(i, j, value, weight)``: a wish that ``t[j] - t[i]`` be ``value``, at ``weight`` per s."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,3 +120,87 @@ class TemporalNetwork:
         labels = sorted({bound.label} | {graph[x][y]["label"] for x, y in pairwise(path)})
         msg = "constraints conflict: " + "; ".join(labels)
         raise InfeasibleError(msg, tuple(labels))
+
+
+def best_timing(
+    network: TemporalNetwork,
+    targets: Sequence[Target],
+    *,
+    bands: Sequence[float] | None = None,
+    earliest: bool = False,
+) -> tuple[NDArray[np.float64], float]:
+    """Times (s) of all points meeting ``targets`` best within ``network``, and the cost.
+
+    A linear program (HiGHS): the variables are the n point times and one slack per
+    target; it minimises the weighted slacks subject to every bound of the network and
+    ``|t_j - t_i - value| <= slack``. Point 0, the origin, is fixed at 0. HiGHS returns
+    a vertex of the optimal set, the same one for the same input.
+
+    Further objectives come before or after it, each optimised while the earlier ones
+    keep their optimum (a lexicographic LP, one solve per objective):
+
+    * ``bands`` (one half-width per target, s): first the weighted deviations beyond
+      the bands are minimised, so that every target that can be within its band is;
+    * ``earliest``: last, among the optimal timings the one with the least sum of
+      times, so that points no target ties come as early as the bounds allow.
+
+    Returns:
+        The times of the n points and the weighted slacks' sum.
+    """
+    n, k = network.n, len(targets)
+    e = k if bands is not None else 0
+    m = n + k + e  # times, slacks, excesses beyond the bands
+    rows: list[NDArray[np.float64]] = []
+    rhs: list[float] = []
+
+    def add_row(i: int, j: int, sign: float, limit: float, slack: int | None = None) -> None:
+        """Add the row ``sign * (t_j - t_i) - x[slack] <= limit``."""
+        r = np.zeros(m)
+        r[j] += sign
+        r[i] -= sign
+        if slack is not None:
+            r[slack] = -1.0
+        rows.append(r)
+        rhs.append(limit)
+
+    for b in network.bounds:
+        if np.isfinite(b.hi):
+            add_row(b.i, b.j, 1.0, b.hi)
+        if np.isfinite(b.lo):
+            add_row(b.i, b.j, -1.0, -b.lo)
+    for u, (i, j, value, _) in enumerate(targets):
+        add_row(i, j, 1.0, value, n + u)
+        add_row(i, j, -1.0, -value, n + u)
+        if bands is not None:
+            add_row(i, j, 1.0, value + bands[u], n + k + u)
+            add_row(i, j, -1.0, -value + bands[u], n + k + u)
+    weights = np.array([w for *_, w in targets], dtype=np.float64)
+    slack_cost = np.concatenate([np.zeros(n), weights, np.zeros(e)])
+    objectives = [slack_cost]
+    if bands is not None:
+        objectives.insert(0, np.concatenate([np.zeros(n + k), weights]))
+    if earliest:
+        objectives.append(np.concatenate([np.ones(n), np.zeros(k + e)]))
+    bounds = [(0.0, 0.0)] + [(None, None)] * (n - 1) + [(0.0, None)] * (k + e)
+    a_ub, b_ub = np.array(rows).reshape(-1, m), np.array(rhs)
+    x = np.zeros(m)
+    for objective in objectives:
+        x = _solve(objective, a_ub, b_ub, bounds)
+        # Later objectives keep this one at its optimum, up to HiGHS's tolerance.
+        limit = float(objective @ x)
+        a_ub = np.vstack([a_ub, objective])
+        b_ub = np.append(b_ub, limit + _OPTIMUM_SLACK * max(1.0, abs(limit)))
+    return x[:n], float(slack_cost @ x)
+
+
+def _solve(
+    cost: NDArray[np.float64],
+    a_ub: NDArray[np.float64],
+    b_ub: NDArray[np.float64],
+    bounds: Sequence[tuple[float | None, float | None]],
+) -> NDArray[np.float64]:
+    result = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
+    if result.status != 0 or result.x is None:  # pragma: no cover - the bounds are consistent
+        msg = f"timing LP failed: {result.message}"
+        raise RuntimeError(msg)
+    return np.asarray(result.x, dtype=np.float64)

@@ -178,6 +178,7 @@ def _fit_table(
         fitter=FITTERS[options.fitter],
         on_pair=on_pair,
         map=mapper,
+        hand=kept["hand"].astype(str).tolist(),
     )
     parameters = {
         "mixture": options.mixture_config(),

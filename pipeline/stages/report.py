@@ -225,7 +225,7 @@ def _structure_html(model: TaskConstraints) -> str:
         for s in model.ssttcs
     ]
     durations = [
-        (a, str(int(d["n"])), *(num(float(d[k])) for k in ("mean", "std", "min", "max")))
+        (a, str(d.n), *(num(x) for x in (d.mean, d.std, d.min, d.max)))
         for a, d in sorted(model.durations.items())
     ]
     return (

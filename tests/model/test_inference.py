@@ -26,7 +26,7 @@ from pipeline.model.allen import (
     converse,
     mask,
 )
-from pipeline.model.apkm import APKM, PairModel, fit_apkm
+from pipeline.model.apkm import APKM, DurationStats, PairModel, fit_apkm
 from pipeline.model.constraints import STTC, PairDegrees
 from pipeline.model.inference import (
     DEFAULT_TAU,
@@ -181,7 +181,7 @@ def test_infer_constraints_records_actions_durations_and_parameters() -> None:
     model = infer_constraints(fit([{"b": (0, 1), "a": (2, 4), "c": (3, 5)}]), epsilon=0.2, tau=0.6)
     assert model.actions == ("a", "b", "c")
     assert [(p.a1, p.a2) for p in model.relations] == [("a", "b"), ("a", "c"), ("b", "c")]
-    assert model.durations["a"] == {"n": 1, "mean": 2.0, "std": 0.0, "min": 2.0, "max": 2.0}
+    assert model.durations["a"] == DurationStats(1, 2.0, 0.0, 2.0, 2.0, start=2.0)
     assert model.parameters["epsilon"] == 0.2
     assert model.parameters["tau"] == 0.6
     assert model.parameters["method"] == "apkm"

@@ -94,7 +94,7 @@ def constraints_of(apkm: APKM) -> TaskConstraints:
             SSTTC("hold cup", "pour milk", "contains", "start-start", -0.5, 0.05, 1.0, 3),
             SSTTC("hold cup", "pour milk", "contains", "end-end", 0.5, 0.04, 1.0, 3),
         ),
-        durations={a: asdict(d) for a, d in apkm.durations.items()},
+        durations=dict(apkm.durations),
         parameters={"epsilon": 0.1, "tau": 0.5, "method": "apkm"},
     )
 

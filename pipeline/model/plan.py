@@ -1,0 +1,548 @@
+"""Timed bimanual plans from a learned task model: the paper's MP synchronisation.
+
+The paper's showcase synchronises two unimanual movement primitives (hold cup, pour
+milk) by choosing their durations so that the SSTTCs between them hold (section
+"Showcase on Synchronizing Movement Primitives"). :func:`plan_task` does the same for
+any selection of a model's actions: it gives each one a start and a duration on the
+hand that did it most often in the demonstrations.
+
+* **Hard constraints.** Every STTC between two selected actions, as all four of its
+  time point conditions with the model's equality margin eps: a strict condition keeps
+  ``eps + margin`` clear of equality, an equal one stays within ``eps - margin``, so
+  that the crisp classifier (:func:`~pipeline.model.allen.classify`) finds the STTC's
+  relation in the plan even after its times are rounded to nanoseconds. Each
+  duration stays within its observed range (or the range a caller asks for, e.g. the
+  duration a robot's MP needs), every action starts at or after the plan's start, and
+  a hand does one action at a time.
+* **Soft targets.** Each SSTTC's mean and each action's mean duration, weighted by
+  the inverse of their variance: the objective is the weighted sum of the absolute
+  deviations. Among the optimal timings the earliest one is taken.
+
+All hard constraints are bounds on differences of time points, so they form a simple
+temporal network (:mod:`pipeline.model.stn`): a conflict is found before any
+optimisation and named by the constraints of a negative cycle. "One action at a time"
+is a disjunction, which a linear program cannot express; the actions of each hand are
+ordered first, by a depth-first search (:class:`~pipeline.model.planner.HandOrderSearch`)
+that tries them in the order of a key (their mean observed start, or their ids) and
+keeps the first order the network allows. The timing is then one linear program
+(HiGHS, :func:`~pipeline.model.stn.best_timing`): exact and deterministic.
+
+For the paper's two actions, "hold cup contains pour milk" with SSTTCs start-start
+-0.5 s and end-end 0.5 s, the plan starts pouring 0.5 s after the cup is held and ends
+it 0.5 s before the cup is put down, and splits what the mean durations cannot give
+onto the duration with the larger variance.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from itertools import combinations, islice, pairwise
+from typing import Any, Final, Literal, get_args
+
+import networkx as nx
+import numpy as np
+from numpy.typing import NDArray
+
+from pipeline.errors import InfeasibleError, SpecError
+from pipeline.model.actions import HANDS, Hand
+from pipeline.model.allen import Keypoints, Relation, classify, point_conditions
+from pipeline.model.constraints import STTC, TaskConstraints
+from pipeline.model.fuzzy import DEFAULT_EPSILON
+from pipeline.model.inference import KEYPOINT_NAMES
+from pipeline.model.planner import HandOrderSearch
+from pipeline.model.stn import Bound, Target, TemporalNetwork, best_timing
+
+__all__ = [
+    "DEFAULT_MARGIN",
+    "DEFAULT_MIN_STD",
+    "ORDER_KEYS",
+    "OrderKey",
+    "Plan",
+    "PlanConfig",
+    "PlanTarget",
+    "PlannedAction",
+    "plan_task",
+]
+
+OrderKey = Literal["best", "observed", "id"]
+"""How a hand's actions are ordered where no constraint does. ``observed``: subtask by
+subtask, the subtasks by the mean start of their actions, and within a subtask by mean
+start. ``best``: every order of the subtasks that the model's subtask precedences allow
+(up to :data:`MAX_SUBTASK_ORDERS`), keeping the plan that meets its targets best. ``id``:
+by action id."""
+SortKey = Callable[[str], tuple[float, float, str]]
+ORDER_KEYS: Final[tuple[OrderKey, ...]] = get_args(OrderKey)
+
+DEFAULT_MARGIN: Final = 0.01  # s: a strict point relation keeps this clear of eps
+DEFAULT_MIN_STD: Final = 0.01  # s: a target's std is at least this (n = 1 gives 0)
+MAX_SUBTASK_ORDERS: Final = 720  # orders ``best`` tries: all of 6 free subtasks
+_SEARCH_BUDGET: Final = 100_000  # trial networks of the order search before it gives up
+_INF: Final = float("inf")
+_NS_DECIMALS: Final = 9
+_BY_NAME: Final[dict[str, Keypoints]] = {name: k for k, name in KEYPOINT_NAMES.items()}
+
+
+@dataclass(frozen=True, slots=True)
+class PlanConfig:
+    """Parameters of a plan.
+
+    Attributes:
+        order: Key that orders a hand's actions where no constraint does.
+        margin: Seconds by which a strict point relation clears the equality margin
+            (and an equal one stays inside it).
+        min_std: Least std (s) of a target, so that no weight is infinite.
+        durations: action -> (least, greatest) duration (s), instead of the observed
+            range; equal bounds fix the duration (e.g. to that of a robot's MP).
+        hands: action -> the hand that must do it (e.g. the arm that holds a tool).
+    """
+
+    order: OrderKey = "best"
+    margin: float = DEFAULT_MARGIN
+    min_std: float = DEFAULT_MIN_STD
+    durations: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    hands: Mapping[str, Hand] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
+class PlannedAction:
+    """One action of a plan: its hand, and start and end in seconds from the plan's start."""
+
+    action: str
+    hand: Hand
+    start: float
+    end: float
+
+    @property
+    def duration(self) -> float:
+        """End minus start (s)."""
+        return self.end - self.start
+
+
+@dataclass(frozen=True, slots=True)
+class PlanTarget:
+    """A soft target of a plan and the value the plan gives it.
+
+    ``keypoints`` is an SSTTC's (``"end-start"``: e1 - s2) or ``"duration"`` (then
+    ``a2 == a1`` and ``relation`` is ``None``); ``weight`` is 1 / std^2 per second
+    of deviation.
+    """
+
+    a1: str
+    a2: str
+    relation: Relation | None
+    keypoints: str
+    mean: float
+    std: float
+    weight: float
+    value: float
+
+    @property
+    def deviation(self) -> float:
+        """The plan's value minus the target's mean (s)."""
+        return self.value - self.mean
+
+
+@dataclass(frozen=True, slots=True)
+class Plan:
+    """A timed bimanual plan.
+
+    Attributes:
+        actions: The planned actions, by start, then hand, then id.
+        sttcs: The STTCs between them (the hard constraints), in the model's order.
+        targets: Duration targets by action, then SSTTC targets in the model's order.
+        orders: The actions of each hand in the order it does them.
+        cost: The weighted sum of absolute deviations the plan reaches.
+        parameters: The model's epsilon and the :class:`PlanConfig` used.
+    """
+
+    actions: tuple[PlannedAction, ...]
+    sttcs: tuple[STTC, ...]
+    targets: tuple[PlanTarget, ...]
+    orders: Mapping[Hand, tuple[str, ...]]
+    cost: float
+    parameters: Mapping[str, Any]
+
+    def action(self, action: str) -> PlannedAction:
+        """The planned action ``action``.
+
+        Raises:
+            KeyError: The plan does not have it.
+        """
+        for a in self.actions:
+            if a.action == action:
+                return a
+        raise KeyError(action)
+
+    @property
+    def makespan(self) -> float:
+        """Seconds from the plan's start to its last end."""
+        return max((a.end for a in self.actions), default=0.0)
+
+
+class _Index:
+    """Time point 0 is the plan's start; then each action's start and end."""
+
+    def __init__(self, actions: Sequence[str]) -> None:
+        self._start = {a: 1 + 2 * k for k, a in enumerate(actions)}
+        self.size = 1 + 2 * len(actions)
+
+    def start(self, action: str) -> int:
+        return self._start[action]
+
+    def end(self, action: str) -> int:
+        return self._start[action] + 1
+
+    def keypoint(self, action: str, which: str) -> int:
+        return self.start(action) if which == "s" else self.end(action)
+
+
+def _assign_hands(  # noqa: PLR0913 - the plan's parts so far
+    model: TaskConstraints,
+    selection: Sequence[str],
+    index: _Index,
+    network: TemporalNetwork,
+    config: PlanConfig,
+    *,
+    key: SortKey,
+) -> dict[str, Hand]:
+    """The hand of each action: two actions that must overlap go on different hands.
+
+    Two actions must overlap when the network allows neither to end before the other
+    starts (an STTC such as during, or one implied by several constraints and the
+    durations). These pairs make a graph that must be two-coloured; each connected
+    component has two colourings, and takes the one that puts more of its observations
+    on the hands that did them (the hands asked for win; a tie puts its first action
+    by the order key on the left hand). Recordings where people swap hands count both
+    ways, so the graph, not the counts, decides.
+    """
+    graph: nx.Graph[str] = nx.Graph()
+    graph.add_nodes_from(selection)
+    for a, b in combinations(selection, 2):
+        forward = _precede(index, network, a, b)
+        backward = _precede(index, network, b, a) if forward else None
+        if forward and backward:
+            names = tuple(sorted({*forward.conflicts, *backward.conflicts} - {"one hand"}))
+            graph.add_edge(a, b, conflicts=names)
+    hands: dict[str, Hand] = {}
+    for component in sorted(nx.connected_components(graph), key=lambda c: min(map(key, c))):
+        side = _two_colouring(graph, sorted(component, key=key))
+        flipped = {a: 1 - s for a, s in side.items()}
+        pinned = {a: HANDS.index(h) for a, h in config.hands.items() if a in component}
+        options = [c for c in (side, flipped) if all(c[a] == s for a, s in pinned.items())]
+        if not options:
+            asked = sorted(pinned)
+            msg = (
+                f"no plan: the hands asked for {', '.join(asked)} put two actions that must "
+                "overlap on one hand"
+            )
+            raise InfeasibleError(msg, tuple(f"{a} on the {config.hands[a]} hand" for a in asked))
+
+        def agreement(colouring: dict[str, int]) -> int:
+            stats = model.durations
+            return sum(stats[a].hands.get(HANDS[s], 0) for a, s in colouring.items())
+
+        best = max(options, key=agreement)  # max keeps the first on a tie: side
+        hands.update({a: HANDS[s] for a, s in best.items()})
+    return hands
+
+
+def _two_colouring(graph: nx.Graph[str], component: Sequence[str]) -> dict[str, int]:
+    """Sides 0/1 with every edge across, the first action on 0, by breadth-first search.
+
+    Raises:
+        InfeasibleError: An odd cycle: three or more actions that would have to happen
+            at once on two hands; names the STTCs on the cycle.
+    """
+    root = component[0]
+    side, parent = {root: 0}, {root: root}
+    queue = [root]
+    for u in queue:
+        for v in sorted(graph[u]):
+            if v not in side:
+                side[v], parent[v] = 1 - side[u], u
+                queue.append(v)
+            elif side[v] == side[u]:
+                path_u, path_v = _to_root(parent, u), _to_root(parent, v)
+                common = next(a for a in path_u if a in path_v)
+                cycle = path_u[: path_u.index(common) + 1]
+                cycle += reversed(path_v[: path_v.index(common)])
+                edges = list(pairwise([*cycle, u]))
+                conflicts = sorted({c for a, b in edges for c in graph[a][b]["conflicts"]})
+                msg = (
+                    "no plan: two hands cannot do these actions, each of which must overlap "
+                    f"the next: {', '.join(cycle)} (constraints: {'; '.join(conflicts)})"
+                )
+                raise InfeasibleError(msg, tuple(conflicts))
+    return side
+
+
+def _to_root(parent: Mapping[str, str], a: str) -> list[str]:
+    path = [a]
+    while parent[path[-1]] != path[-1]:
+        path.append(parent[path[-1]])
+    return path
+
+
+def _check(model: TaskConstraints, selection: Sequence[str], config: PlanConfig) -> None:
+    if unknown := [a for a in selection if a not in model.actions]:
+        msg = f"no action {unknown[0]!r} in the model"
+        raise ValueError(msg)
+    if missing := [a for a in selection if a not in model.durations]:
+        msg = f"the model has no duration statistics of {missing[0]!r}"
+        raise ValueError(msg)
+    if not config.margin >= 0 or not config.min_std > 0:
+        msg = f"margin must be >= 0 and min_std > 0, got {config.margin}, {config.min_std}"
+        raise ValueError(msg)
+    if config.order not in ORDER_KEYS:
+        msg = f"unknown order {config.order!r}; expected one of {', '.join(ORDER_KEYS)}"
+        raise ValueError(msg)
+    for action, hand in config.hands.items():
+        if action not in selection or hand not in HANDS:
+            msg = f"a hand is asked for {action!r}: it must be planned and the hand left or right"
+            raise ValueError(msg)
+    for action, (lo, hi) in config.durations.items():
+        if action not in selection:
+            msg = f"a duration is given for {action!r}, which is not planned"
+            raise ValueError(msg)
+        if not 0 < lo <= hi < _INF:
+            msg = f"the duration of {action!r} must satisfy 0 < least <= greatest, got {lo}, {hi}"
+            raise ValueError(msg)
+
+
+def _sttc_bounds(index: _Index, c: STTC, eps: float, margin: float) -> list[Bound]:
+    """All four point conditions of ``a1 R a2``, kept ``margin`` inside their regions."""
+    label = f"{c.a1} {c.relation} {c.a2}"
+    bounds = []
+    for key, relation in point_conditions(c.relation).items():
+        x, y = index.keypoint(c.a1, key[0]), index.keypoint(c.a2, key[1])
+        # Bound(i, j, lo, hi) is lo <= t_j - t_i <= hi; the condition is on t_x - t_y.
+        if relation == "before":
+            bounds.append(Bound(x, y, eps + margin, _INF, label))
+        elif relation == "after":
+            bounds.append(Bound(y, x, eps + margin, _INF, label))
+        else:
+            width = max(eps - margin, 0.0)
+            bounds.append(Bound(y, x, -width, width, label))
+    return bounds
+
+
+def _network(
+    model: TaskConstraints,
+    selection: Sequence[str],
+    index: _Index,
+    sttcs: Sequence[STTC],
+    config: PlanConfig,
+) -> TemporalNetwork:
+    eps = float(model.parameters.get("epsilon", DEFAULT_EPSILON))
+    bounds = []
+    for a in selection:
+        bounds.append(Bound(0, index.start(a), 0.0, _INF, f"{a} starts in the plan"))
+        stats = model.durations[a]
+        lo, hi = config.durations.get(a, (stats.min, stats.max))
+        source = "requested" if a in config.durations else "observed"
+        label = f"duration of {a} in [{lo:.3f}, {hi:.3f}] s ({source})"
+        bounds.append(Bound(index.start(a), index.end(a), lo, hi, label))
+    for c in sttcs:
+        bounds.extend(_sttc_bounds(index, c, eps, config.margin))
+    try:
+        return TemporalNetwork(index.size, bounds)
+    except InfeasibleError as err:
+        msg = f"no plan: {err}"
+        raise InfeasibleError(msg, err.conflicts) from None
+
+
+def _precede(index: _Index, network: TemporalNetwork, a: str, b: str) -> InfeasibleError | None:
+    """Why ``a`` cannot end before ``b`` starts (``None`` if it can)."""
+    trial = network.copy()
+    label = "one hand"
+    try:
+        trial.add(Bound(index.end(a), index.start(b), 0.0, _INF, label))
+    except InfeasibleError as err:
+        return err
+    return None
+
+
+def _starts(model: TaskConstraints) -> dict[str, float]:
+    """Each action's mean observed start (0 for a model that did not record it)."""
+    return {a: d.start if d.start is not None else 0.0 for a, d in model.durations.items()}
+
+
+def _observed_subtasks(model: TaskConstraints, selection: Sequence[str]) -> list[tuple[str, ...]]:
+    """The model's subtasks, restricted to ``selection``, by their actions' mean start."""
+    starts, chosen = _starts(model), set(selection)
+    subtasks = [tuple(a for a in s if a in chosen) for s in model.subtasks]
+    subtasks = [s for s in subtasks if s]
+    return sorted(subtasks, key=lambda s: (sum(starts[a] for a in s) / len(s), s))
+
+
+def _sort_key(model: TaskConstraints, subtasks: Sequence[tuple[str, ...]]) -> SortKey:
+    """Actions by the position of their subtask in ``subtasks``, then mean start, then id."""
+    starts = _starts(model)
+    rank = {a: float(k) for k, s in enumerate(subtasks) for a in s}
+    return lambda a: (rank.get(a, 0.0), starts.get(a, 0.0), a)
+
+
+def _sort_keys(
+    model: TaskConstraints, selection: Sequence[str], config: PlanConfig
+) -> list[SortKey]:
+    """The keys to order the hands by, the preferred first (see :data:`OrderKey`)."""
+    if config.order == "id":
+        return [lambda a: (0.0, 0.0, a)]
+    observed = _observed_subtasks(model, selection)
+    keys = [_sort_key(model, observed)]
+    if config.order == "best":
+        # The model's subtask precedences restrict the orders worth trying.
+        position = {s: k for k, s in enumerate(observed)}
+        of = {a: s for s in observed for a in s}
+        graph: nx.DiGraph[tuple[str, ...]] = nx.DiGraph()
+        graph.add_nodes_from(observed)
+        for i, j in model.subtask_precedences:
+            first, then = model.subtasks[i], model.subtasks[j]
+            if first[0] in of and then[0] in of:
+                graph.add_edge(of[first[0]], of[then[0]])
+        if not nx.is_directed_acyclic_graph(graph):  # pragma: no cover - inference orders them
+            return keys
+        orders = islice(nx.all_topological_sorts(graph), MAX_SUBTASK_ORDERS)
+        ranked = sorted(orders, key=lambda o: [position[s] for s in o])
+        keys.extend(_sort_key(model, o) for o in ranked if list(o) != observed)
+    return keys
+
+
+def _orders(
+    hands: Mapping[str, Hand], index: _Index, network: TemporalNetwork, key: SortKey
+) -> tuple[dict[Hand, tuple[str, ...]], TemporalNetwork]:
+    """The first order of each hand (by ``key``) that the network allows."""
+    mine = {h: sorted((a for a in hands if hands[a] == h), key=key) for h in HANDS}
+    search = HandOrderSearch(index, budget=_SEARCH_BUDGET)
+    try:
+        for left, after_left in search.orders(network, "left", mine["left"], ()):
+            for right, after_both in search.orders(after_left, "right", mine["right"], ()):
+                return {"left": left, "right": right}, after_both
+    except SpecError as err:
+        msg = f"no plan: {err}; select fewer actions or order them by constraints"
+        raise InfeasibleError(msg) from None
+    reason = str(search.conflict) if search.conflict else "no order of the hands fits"
+    conflicts = search.conflict.conflicts if search.conflict else ()
+    msg = f"no plan: {reason}"
+    raise InfeasibleError(msg, conflicts)
+
+
+def _targets(
+    model: TaskConstraints, selection: Sequence[str], index: _Index, config: PlanConfig
+) -> tuple[list[Target], list[PlanTarget]]:
+    """The LP's targets and their descriptions (value still 0), in the same order."""
+    lp: list[Target] = []
+    described: list[PlanTarget] = []
+
+    def want(i: int, j: int, mean: float, std: float, what: PlanTarget) -> None:
+        weight = 1.0 / max(std, config.min_std) ** 2
+        lp.append((i, j, mean, weight))
+        described.append(
+            PlanTarget(what.a1, what.a2, what.relation, what.keypoints, mean, std, weight, 0.0)
+        )
+
+    for a in selection:
+        stats = model.durations[a]
+        blank = PlanTarget(a, a, None, "duration", 0.0, 0.0, 0.0, 0.0)
+        want(index.start(a), index.end(a), stats.mean, stats.std, blank)
+    chosen = set(selection)
+    for s in model.ssttcs:
+        if s.a1 in chosen and s.a2 in chosen:
+            key = _BY_NAME[s.keypoints]
+            x, y = index.keypoint(s.a1, key[0]), index.keypoint(s.a2, key[1])
+            blank = PlanTarget(s.a1, s.a2, s.relation, s.keypoints, 0.0, 0.0, 0.0, 0.0)
+            want(y, x, s.mean, s.std, blank)  # t_x - t_y = t_j - t_i with i = y, j = x
+    return lp, described
+
+
+def plan_task(
+    model: TaskConstraints,
+    actions: Sequence[str] | None = None,
+    config: PlanConfig | None = None,
+) -> Plan:
+    """Plan ``actions`` (default: all of the model's) as described in the module docstring.
+
+    Raises:
+        ValueError: An action is not in the model or has no statistics (of its hand:
+            a model fitted before they were recorded), or ``config`` is out of range.
+        InfeasibleError: The hard constraints cannot hold together; the message and
+            ``conflicts`` name the constraints (STTCs, durations, hand orders).
+    """
+    config = config or PlanConfig()
+    selection = sorted(set(actions)) if actions is not None else list(model.actions)
+    _check(model, selection, config)
+    chosen = set(selection)
+    sttcs = tuple(c for c in model.sttcs if c.a1 in chosen and c.a2 in chosen)
+    index = _Index(selection)
+    network = _network(model, selection, index, sttcs, config)
+    keys = _sort_keys(model, selection, config)
+    hands = _assign_hands(model, selection, index, network, config, key=keys[0])
+    lp, described = _targets(model, selection, index, config)
+    bands = [max(t.std, config.min_std) for t in described]
+    best: tuple[tuple[float, float], NDArray[np.float64], dict[Hand, tuple[str, ...]]] | None
+    best, error = None, None
+    for key in keys:
+        try:
+            orders, ordered = _orders(hands, index, network, key)
+        except InfeasibleError as err:
+            error = error or err
+            continue
+        times, _ = best_timing(ordered, lp, bands=bands, earliest=True)
+        times = times.round(_NS_DECIMALS) + 0.0  # + 0.0: no -0.0 in the artefact
+        deviations = np.abs(np.array([times[j] - times[i] - v for i, j, v, _ in lp]))
+        weights = np.array([w for *_, w in lp])
+        excess = float(weights @ np.maximum(deviations - bands, 0.0))
+        score = (round(excess, 6), round(float(weights @ deviations), 6))
+        if best is None or score < best[0]:  # the first of equals: the preferred key's
+            best = (score, times, orders)
+    if best is None:
+        assert error is not None  # noqa: S101 - keys is never empty
+        raise error
+    _, times, orders = best
+    planned = sorted(
+        (
+            PlannedAction(a, hands[a], float(times[index.start(a)]), float(times[index.end(a)]))
+            for a in selection
+        ),
+        key=lambda p: (p.start, p.hand, p.action),
+    )
+    targets = tuple(
+        replace(t, value=float(times[j] - times[i]))
+        for t, (i, j, _, _) in zip(described, lp, strict=True)
+    )
+    eps = float(model.parameters.get("epsilon", DEFAULT_EPSILON))
+    _verify(planned, sttcs, eps)
+    return Plan(
+        actions=tuple(planned),
+        sttcs=sttcs,
+        targets=targets,
+        orders=orders,
+        cost=sum(t.weight * abs(t.deviation) for t in targets),
+        parameters={
+            "epsilon": eps,
+            "order": config.order,
+            "margin": config.margin,
+            "min_std": config.min_std,
+            "actions": list(actions) if actions is not None else None,
+            "durations": {a: list(b) for a, b in sorted(config.durations.items())},
+            "hands": dict(sorted(config.hands.items())),
+        },
+    )
+
+
+def _verify(planned: Sequence[PlannedAction], sttcs: Sequence[STTC], eps: float) -> None:
+    """Check the rounded plan against the crisp classifier: a failure is a bug here."""
+    by_id = {p.action: p for p in planned}
+    for c in sttcs:
+        p1, p2 = by_id[c.a1], by_id[c.a2]
+        found = classify(p1.start, p1.end, p2.start, p2.end, eps)
+        if found != c.relation:  # pragma: no cover - the bounds keep a margin
+            msg = f"plan breaks {c.a1} {c.relation} {c.a2}: classified {found}"
+            raise RuntimeError(msg)
+    for hand in HANDS:
+        mine = sorted((p for p in planned if p.hand == hand), key=lambda p: p.start)
+        for first, second in pairwise(mine):
+            if first.end > second.start:  # pragma: no cover - the orders are bounds
+                msg = f"plan overlaps {first.action} and {second.action} on the {hand} hand"
+                raise RuntimeError(msg)
