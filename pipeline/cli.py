@@ -21,12 +21,21 @@ from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.model.constraints import Method
 from pipeline.model.inference import DEFAULT_TAU
 from pipeline.model.mixture import DEFAULT_MIN_STD
+from pipeline.model.plan import DEFAULT_MARGIN, OrderKey
+from pipeline.model.plan import DEFAULT_MIN_STD as PLAN_MIN_STD
 from pipeline.stages.evaluate import DEFAULT_DEMOS, EvaluateOptions, EvaluateResult, evaluate
 from pipeline.stages.evaluate_sweep import evaluate_sweep, parse_sweep
 from pipeline.stages.evaluation_report import evaluation_report
 from pipeline.stages.extract import ExtractOptions, extract
 from pipeline.stages.fit import DEFAULT_IGNORE, FitOptions, Fitter, fit
 from pipeline.stages.infer import DEFAULT_EPSILON, InferOptions, infer
+from pipeline.stages.plan import (
+    PlanOptions,
+    parse_actions,
+    parse_durations,
+    parse_hands,
+    plan,
+)
 from pipeline.stages.progress import stderr
 from pipeline.stages.report import report
 from pipeline.stages.sweep import parse_grid, sweep
@@ -140,6 +149,11 @@ def extract_command(
         f"{_count(result.demos, 'demonstration')} from "
         f"{_count(result.recordings, 'recording')} -> {result.output}"
     )
+    for cut in result.truncated:
+        _say(
+            f"extract: {cut.path} is truncated at byte {cut.size}: recovered "
+            f"{_count(cut.recovered, 'complete message')} before the cut"
+        )
     if result.rejected_output is not None:
         _say(
             f"extract: skipped {_count(len(result.rejected), 'invalid record')} "
@@ -254,6 +268,78 @@ def report_command(
             f"precedences {'right' if score.precedences_correct else 'wrong'}"
         )
     _say(f"report: {result.html}, {result.metrics}")
+
+
+@app.command("plan")
+@_handle_errors
+def plan_command(
+    constraints: Annotated[
+        Path, typer.Argument(help="Constraints file (constraints.json).", show_default=False)
+    ],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Plan file to write (.json).")],
+    actions: Annotated[
+        str | None,
+        typer.Option(help='Actions to plan, "a,b,..." (default: all).', show_default=False),
+    ] = None,
+    order: Annotated[
+        OrderKey,
+        typer.Option(
+            help="Order of a hand's actions where no constraint gives it: best (try every "
+            "order of the subtasks), observed (subtasks by mean start), id."
+        ),
+    ] = "best",
+    duration: Annotated[
+        list[str] | None,
+        typer.Option(
+            help='Duration of an action, "ACTION=SECONDS" or "ACTION=LEAST:GREATEST" '
+            "(repeatable; default: the observed range).",
+            show_default=False,
+        ),
+    ] = None,
+    hand: Annotated[
+        list[str] | None,
+        typer.Option(help='Hand of an action, "ACTION=left" (repeatable).', show_default=False),
+    ] = None,
+    margin: Annotated[
+        float, typer.Option(help="Seconds by which strict relations clear the margin.")
+    ] = DEFAULT_MARGIN,
+    min_std: Annotated[float, typer.Option(help="Least std (s) of a target.")] = PLAN_MIN_STD,
+    mcap: Annotated[
+        Path | None,
+        typer.Option(
+            help="Also write the plan as ActionSegment messages (.mcap).", show_default=False
+        ),
+    ] = None,
+    timeline: Annotated[
+        Path | None,
+        typer.Option(
+            help="Also draw the plan, one row per hand (.png or .svg).", show_default=False
+        ),
+    ] = None,
+    origin: Annotated[
+        float, typer.Option(help="Start of the plan in the MCAP file, s since the epoch.")
+    ] = 0.0,
+) -> None:
+    """Plan start and duration of each action on its hand, meeting the learned constraints."""
+    options = PlanOptions(
+        actions=parse_actions(actions),
+        order=order,
+        margin=margin,
+        min_std=min_std,
+        durations=parse_durations(duration or ()),
+        hands=parse_hands(hand or ()),
+        origin=origin,
+    )
+    result = plan(constraints, output, options, mcap=mcap, timeline=timeline)
+    p = result.plan
+    beyond = sum(abs(t.deviation) > t.std for t in p.targets if t.keypoints != "duration")
+    ssttcs = sum(t.keypoints != "duration" for t in p.targets)
+    written = ", ".join(str(f) for f in (result.output, result.mcap, result.timeline) if f)
+    _say(
+        f"plan: {_count(len(p.actions), 'action')} in {p.makespan:.2f} s, "
+        f"{_count(len(p.sttcs), 'STTC')} held, {ssttcs - beyond} of {ssttcs} SSTTCs "
+        f"within 1 std -> {written}"
+    )
 
 
 @app.command("sweep")

@@ -231,12 +231,7 @@ def _assign_hands(  # noqa: PLR0913 - the plan's parts so far
         pinned = {a: HANDS.index(h) for a, h in config.hands.items() if a in component}
         options = [c for c in (side, flipped) if all(c[a] == s for a, s in pinned.items())]
         if not options:
-            asked = sorted(pinned)
-            msg = (
-                f"no plan: the hands asked for {', '.join(asked)} put two actions that must "
-                "overlap on one hand"
-            )
-            raise InfeasibleError(msg, tuple(f"{a} on the {config.hands[a]} hand" for a in asked))
+            raise _pin_conflict(graph, side, pinned, config.hands)
 
         def agreement(colouring: dict[str, int]) -> int:
             stats = model.durations
@@ -245,6 +240,28 @@ def _assign_hands(  # noqa: PLR0913 - the plan's parts so far
         best = max(options, key=agreement)  # max keeps the first on a tie: side
         hands.update({a: HANDS[s] for a, s in best.items()})
     return hands
+
+
+def _pin_conflict(
+    graph: nx.Graph[str],
+    side: Mapping[str, int],
+    pinned: Mapping[str, int],
+    asked: Mapping[str, Hand],
+) -> InfeasibleError:
+    """The error for hands asked for that no colouring of the component obeys."""
+    for a, b in combinations(sorted(pinned), 2):
+        if (side[a] == side[b]) != (pinned[a] == pinned[b]):
+            path = nx.shortest_path(graph, a, b)
+            conflicts = sorted({c for u, v in pairwise(path) for c in graph[u][v]["conflicts"]})
+            pins = [f"{x} on the {asked[x]} hand" for x in (a, b)]
+            overlap = "must overlap" if len(path) == 2 else "must each overlap the next"  # noqa: PLR2004
+            msg = (
+                f"no plan: the hands asked for ({'; '.join(pins)}) contradict: "
+                f"{' and '.join(path)} {overlap} (constraints: {'; '.join(conflicts)})"
+            )
+            return InfeasibleError(msg, (*pins, *conflicts))
+    msg = "no plan: the hands asked for contradict the constraints"  # pragma: no cover
+    return InfeasibleError(msg)  # pragma: no cover
 
 
 def _two_colouring(graph: nx.Graph[str], component: Sequence[str]) -> dict[str, int]:

@@ -150,6 +150,33 @@ def best_timing(
     n, k = network.n, len(targets)
     e = k if bands is not None else 0
     m = n + k + e  # times, slacks, excesses beyond the bands
+    a_ub, b_ub = _constraints(network, targets, bands, m)
+    weights = np.array([w for *_, w in targets], dtype=np.float64)
+    slack_cost = np.concatenate([np.zeros(n), weights, np.zeros(e)])
+    objectives = [slack_cost]
+    if bands is not None:
+        objectives.insert(0, np.concatenate([np.zeros(n + k), weights]))
+    if earliest:
+        objectives.append(np.concatenate([np.ones(n), np.zeros(k + e)]))
+    bounds = [(0.0, 0.0)] + [(None, None)] * (n - 1) + [(0.0, None)] * (k + e)
+    x = np.zeros(m)
+    for objective in objectives:
+        x = _solve(objective, a_ub, b_ub, bounds)
+        # Later objectives keep this one at its optimum, up to HiGHS's tolerance.
+        limit = float(objective @ x)
+        a_ub = np.vstack([a_ub, objective])
+        b_ub = np.append(b_ub, limit + _OPTIMUM_SLACK * max(1.0, abs(limit)))
+    return x[:n], float(slack_cost @ x)
+
+
+def _constraints(
+    network: TemporalNetwork,
+    targets: Sequence[Target],
+    bands: Sequence[float] | None,
+    m: int,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``A_ub`` and ``b_ub`` of :func:`best_timing` over ``m`` variables."""
+    n, k = network.n, len(targets)
     rows: list[NDArray[np.float64]] = []
     rhs: list[float] = []
 
@@ -174,23 +201,7 @@ def best_timing(
         if bands is not None:
             add_row(i, j, 1.0, value + bands[u], n + k + u)
             add_row(i, j, -1.0, -value + bands[u], n + k + u)
-    weights = np.array([w for *_, w in targets], dtype=np.float64)
-    slack_cost = np.concatenate([np.zeros(n), weights, np.zeros(e)])
-    objectives = [slack_cost]
-    if bands is not None:
-        objectives.insert(0, np.concatenate([np.zeros(n + k), weights]))
-    if earliest:
-        objectives.append(np.concatenate([np.ones(n), np.zeros(k + e)]))
-    bounds = [(0.0, 0.0)] + [(None, None)] * (n - 1) + [(0.0, None)] * (k + e)
-    a_ub, b_ub = np.array(rows).reshape(-1, m), np.array(rhs)
-    x = np.zeros(m)
-    for objective in objectives:
-        x = _solve(objective, a_ub, b_ub, bounds)
-        # Later objectives keep this one at its optimum, up to HiGHS's tolerance.
-        limit = float(objective @ x)
-        a_ub = np.vstack([a_ub, objective])
-        b_ub = np.append(b_ub, limit + _OPTIMUM_SLACK * max(1.0, abs(limit)))
-    return x[:n], float(slack_cost @ x)
+    return np.array(rows).reshape(-1, m), np.array(rhs)
 
 
 def _solve(

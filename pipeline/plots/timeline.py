@@ -33,12 +33,17 @@ def action_colours(actions: Sequence[str]) -> dict[str, str]:
     return {a: palette[i % len(palette)] for i, a in enumerate(sorted(set(actions)))}
 
 
-def timeline_figure(keypoints: pd.DataFrame, demo_ids: Sequence[str], title: str = "") -> Figure:
+def timeline_figure(
+    keypoints: pd.DataFrame,
+    demo_ids: Sequence[str],
+    title: str = "",
+    xlabel: str = "time since the demonstration's first action [s]",
+) -> Figure:
     """Draw the given demonstrations of a keypoint table, one panel each.
 
     Times are seconds from the start of each demonstration. ``keypoints`` has the
     columns of the keypoint table (``demo_id``, ``hand``, ``action``, ``start_ns``,
-    ``end_ns``).
+    ``end_ns``); a plan drawn as its one demonstration has them too.
     """
     colours = action_colours(keypoints["action"].tolist())
     figure = Figure(figsize=(11, 1.0 + 1.25 * len(demo_ids)), layout="constrained")
@@ -77,7 +82,7 @@ def timeline_figure(keypoints: pd.DataFrame, demo_ids: Sequence[str], title: str
         ax.set_ylim(-0.6, len(HANDS) - 0.4)
         ax.set_ylabel(demo_id, rotation=0, ha="right", va="center", fontsize=9)
         ax.grid(axis="x", alpha=0.3)
-    axes[-1].set_xlabel("time since the demonstration's first action [s]")
+    axes[-1].set_xlabel(xlabel)
     handles = [Patch(facecolor=c, label=a) for a, c in colours.items()]
     figure.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False)
     if title:

@@ -1,0 +1,220 @@
+"""The plan stage: ``constraints.json`` in; ``plan.json``, and optionally MCAP and a timeline, out.
+
+Everything is computed before anything is written, and each file is written to a
+temporary file and renamed: an infeasible request or a bad option writes nothing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Final
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+from pipeline.errors import UsageError
+from pipeline.io.atomic import atomic_output
+from pipeline.io.constraints import read_constraints
+from pipeline.io.digest import sha256_of
+from pipeline.io.plan import plan_observations, write_plan, write_plan_mcap
+from pipeline.model.actions import HANDS, Hand
+from pipeline.model.constraints import TaskConstraints
+from pipeline.model.plan import (
+    DEFAULT_MARGIN,
+    DEFAULT_MIN_STD,
+    OrderKey,
+    Plan,
+    PlanConfig,
+    plan_task,
+)
+from pipeline.model.timebase import NS_PER_S
+from pipeline.plots.timeline import timeline_figure
+from pipeline.stages.htmlreport import png_bytes, svg_bytes
+
+__all__ = [
+    "PlanOptions",
+    "PlanResult",
+    "parse_actions",
+    "parse_durations",
+    "parse_hands",
+    "plan",
+    "plan_model",
+    "plan_timeline",
+]
+
+_FIGURES: Final = (".png", ".svg")
+
+
+@dataclass(frozen=True, slots=True)
+class PlanOptions:
+    """Parameters of the plan stage (see :class:`~pipeline.model.plan.PlanConfig`).
+
+    Attributes:
+        actions: The actions to plan; ``None``: all of the model's.
+        order: How a hand's actions are ordered where no constraint does.
+        margin: Seconds by which strict point relations clear the equality margin.
+        min_std: Least std (s) of a target.
+        durations: action -> (least, greatest) duration, instead of the observed range.
+        hands: action -> the hand that must do it.
+        demo_id: Demonstration id of the plan's messages in the MCAP file.
+        origin: Time (s since the epoch) of the plan's start in the MCAP file.
+    """
+
+    actions: tuple[str, ...] | None = None
+    order: OrderKey = "best"
+    margin: float = DEFAULT_MARGIN
+    min_std: float = DEFAULT_MIN_STD
+    durations: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    hands: Mapping[str, Hand] = field(default_factory=dict)
+    demo_id: str = "plan"
+    origin: float = 0.0
+
+    def config(self) -> PlanConfig:
+        """The model's parameters among these."""
+        return PlanConfig(self.order, self.margin, self.min_std, self.durations, self.hands)
+
+
+def parse_actions(text: str | None) -> tuple[str, ...] | None:
+    """``"a,b,c"`` -> the actions (``None``: all).
+
+    Raises:
+        UsageError: An empty name.
+    """
+    if text is None:
+        return None
+    names = tuple(a.strip() for a in text.split(","))
+    if not all(names):
+        msg = f'--actions takes "a,b,...", got {text!r}'
+        raise UsageError(msg)
+    return names
+
+
+def _assignment(option: str, text: str) -> tuple[str, str]:
+    action, sep, value = text.rpartition("=")
+    if not sep or not action.strip() or not value.strip():
+        msg = f'{option} takes "ACTION=VALUE", got {text!r}'
+        raise UsageError(msg)
+    return action.strip(), value.strip()
+
+
+def parse_durations(texts: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """``"pour milk=3.2"`` (fixed) or ``"pour milk=2.5:4"`` (a range), in seconds.
+
+    Raises:
+        UsageError: Not of that form.
+    """
+    durations = {}
+    for text in texts:
+        action, value = _assignment("--duration", text)
+        lo, _, hi = value.partition(":")
+        try:
+            durations[action] = (float(lo), float(hi or lo))
+        except ValueError:
+            msg = f'--duration takes "ACTION=SECONDS" or "ACTION=LEAST:GREATEST", got {text!r}'
+            raise UsageError(msg) from None
+    return durations
+
+
+def parse_hands(texts: Sequence[str]) -> dict[str, Hand]:
+    """``"hold cup=left"`` -> {"hold cup": "left"}.
+
+    Raises:
+        UsageError: Not of that form, or not a hand.
+    """
+    hands: dict[str, Hand] = {}
+    for text in texts:
+        action, value = _assignment("--hand", text)
+        if value not in HANDS:
+            msg = f"--hand takes left or right, got {value!r} in {text!r}"
+            raise UsageError(msg)
+        hands[action] = "left" if value == "left" else "right"
+    return hands
+
+
+@dataclass(frozen=True, slots=True)
+class PlanResult:
+    """What a plan run wrote."""
+
+    output: Path
+    plan: Plan
+    mcap: Path | None
+    timeline: Path | None
+
+
+def plan_model(model: TaskConstraints, options: PlanOptions | None = None) -> Plan:
+    """Plan a model's actions; an option the model cannot serve is a usage error.
+
+    Raises:
+        UsageError: An action is not in the model, or an option is out of range.
+        InfeasibleError: The constraints cannot hold together (naming them).
+    """
+    options = options or PlanOptions()
+    try:
+        return plan_task(model, options.actions, options.config())
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def plan_timeline(plan: Plan, title: str = "") -> Figure:
+    """The plan drawn as a timeline, one row per hand."""
+    observations = plan_observations(plan)
+    table = pd.DataFrame(
+        {
+            "demo_id": [o.demo_id for o in observations],
+            "hand": [o.hand for o in observations],
+            "action": [o.action for o in observations],
+            "start_ns": [o.start_ns for o in observations],
+            "end_ns": [o.end_ns for o in observations],
+        }
+    )
+    return timeline_figure(table, ["plan"], title, xlabel="time since the plan's start [s]")
+
+
+def plan(
+    constraints: Path | str,
+    output: Path | str,
+    options: PlanOptions | None = None,
+    *,
+    mcap: Path | str | None = None,
+    timeline: Path | str | None = None,
+) -> PlanResult:
+    """Plan the task of ``constraints`` and write ``output`` (and the MCAP and picture).
+
+    Raises:
+        InputError: The constraints file is missing or invalid.
+        UsageError: An action is not in the model, an option is out of range, or the
+            picture's suffix is unknown.
+        InfeasibleError: The constraints cannot hold together for the selection; the
+            message names the conflicting constraints.
+        OutputError: A file cannot be written.
+    """
+    options = options or PlanOptions()
+    constraints, output = Path(constraints), Path(output)
+    picture = Path(timeline) if timeline is not None else None
+    if picture is not None and picture.suffix.lower() not in _FIGURES:
+        msg = f"--timeline must end in {', '.join(_FIGURES)}, got {picture.name!r}"
+        raise UsageError(msg)
+    if not options.origin >= 0:
+        msg = f"--origin must be >= 0 s since the epoch, got {options.origin}"
+        raise UsageError(msg)
+    model = read_constraints(constraints)
+    result = plan_model(model, options)
+    source = {"path": str(constraints), "sha256": sha256_of(constraints)}
+    image = None
+    if picture is not None:
+        figure = plan_timeline(result, _title(result))
+        image = png_bytes(figure) if picture.suffix.lower() == ".png" else svg_bytes(figure)
+    if mcap is not None:
+        origin_ns = round(options.origin * NS_PER_S)
+        write_plan_mcap(result, Path(mcap), options.demo_id, origin_ns)
+    if picture is not None and image is not None:
+        with atomic_output(picture) as tmp:
+            tmp.write_bytes(image)
+    write_plan(result, output, source)  # last: a plan.json comes with its other files
+    return PlanResult(output, result, Path(mcap) if mcap else None, picture)
+
+
+def _title(plan: Plan) -> str:
+    return f"Plan of {len(plan.actions)} actions, {plan.makespan:.2f} s"
