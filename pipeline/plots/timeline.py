@@ -20,6 +20,7 @@ from pipeline.model.timebase import NS_PER_S
 __all__ = ["action_colours", "timeline_figure"]
 
 _ROW_HEIGHT = 0.8
+_LEGEND_LINE = 0.16  # inches per legend entry at fontsize 8
 _LABEL_MIN_WIDTH = 1.2  # s: bars narrower than this carry no label, only their colour
 
 
@@ -46,7 +47,9 @@ def timeline_figure(
     ``end_ns``); a plan drawn as its one demonstration has them too.
     """
     colours = action_colours(keypoints["action"].tolist())
-    figure = Figure(figsize=(11, 1.0 + 1.25 * len(demo_ids)), layout="constrained")
+    # Tall enough for the legend too: one line per action.
+    height = max(1.0 + 1.25 * len(demo_ids), 0.5 + _LEGEND_LINE * len(colours))
+    figure = Figure(figsize=(11, height), layout="constrained")
     axes = figure.subplots(len(demo_ids), 1, squeeze=False, sharex=True)[:, 0]
     for ax, demo_id in zip(axes, demo_ids, strict=True):
         demo = keypoints[keypoints["demo_id"] == demo_id]

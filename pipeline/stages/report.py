@@ -1,9 +1,10 @@
 """The report stage: ``constraints.json`` (and a truth) in, one self-contained HTML out.
 
 ``report.html`` holds everything learned (parameters, STTCs, dropped candidates,
-subtasks, SSTTCs, durations), the metrics against a truth, and pictures embedded as
-PNG data URIs: the constraint graph, the GMMs of a few action pairs and timelines of
-the first demonstrations. The pictures are also written next to it as PNG files (for a
+subtasks, SSTTCs, durations), the metrics against a truth, the plan of all actions
+(:mod:`pipeline.stages.plan`), and pictures embedded as PNG data URIs: the constraint
+graph, the GMMs of a few action pairs, timelines of the first demonstrations and of the
+plan. The pictures are also written next to it as PNG files (for a
 README) and the metrics as ``metrics.json``.
 
 The GMMs and timelines need the APKM and the keypoint table: the stage follows the
@@ -35,6 +36,7 @@ from pipeline.io.truth import read_truth
 from pipeline.model.apkm import APKM
 from pipeline.model.constraints import STTC, TaskConstraints
 from pipeline.model.inference import SEPARATING
+from pipeline.model.plan import Plan
 from pipeline.model.scoring import Score, Triple, score, score_dict, truth_relation
 from pipeline.model.truth import Truth
 from pipeline.plots.gmm import gmm_panel
@@ -50,11 +52,13 @@ from pipeline.stages.htmlreport import (
     safe_name,
     table,
 )
+from pipeline.stages.plan import plan_model, plan_timeline
 
 __all__ = ["ReportResult", "report"]
 
 _GMM_PAIRS: Final = 4
 _TOUCHING: Final = frozenset({"meets", "met_by"})
+_WORST_TARGETS: Final = 10  # SSTTCs the plan section lists when they are off by > 1 std
 
 
 @dataclass(frozen=True, slots=True)
@@ -239,12 +243,47 @@ def _structure_html(model: TaskConstraints) -> str:
     )
 
 
-def _html(
+def _plan_html(plan: Plan | str) -> str:
+    """The plan of every action, or why there is none."""
+    if isinstance(plan, str):
+        return f"<h2>Plan</h2><p>No plan of all actions: {escape(plan)}</p>"
+    means = {t.a1: t.mean for t in plan.targets if t.keypoints == "duration"}
+    rows = [
+        (a.action, a.hand, num(a.start), num(a.end), num(a.duration), num(means[a.action]))
+        for a in plan.actions
+    ]
+    ssttcs = [t for t in plan.targets if t.keypoints != "duration"]
+    within = sum(abs(t.deviation) <= t.std * (1 + 1e-9) for t in ssttcs)
+    worst = sorted(ssttcs, key=lambda t: -abs(t.deviation) / max(t.std, 1e-9))[:_WORST_TARGETS]
+    off = [
+        (t.a1, t.relation or "", t.a2, t.keypoints, f"{t.mean:.3f} ± {t.std:.3f}", num(t.value))
+        for t in worst
+        if abs(t.deviation) > t.std * (1 + 1e-9)
+    ]
+    return (
+        "<h2>Plan</h2>"
+        f"<p>All {len(plan.actions)} actions on their hands in {plan.makespan:.2f} s "
+        f"(<code>ttm-pipe plan</code>, order {escape(plan.parameters['order'])}): "
+        f"{len(plan.sttcs)} STTCs held; {within} of {len(ssttcs)} SSTTC means met within "
+        "one std. The picture is plan.png.</p>"
+        + table(("action", "hand", "start", "end", "duration", "mean duration"), rows)
+        + (
+            "<p>SSTTCs the constraints keep more than one std from their mean:</p>"
+            + table(("a1", "relation", "a2", "keypoints", "mean ± std [s]", "plan [s]"), off)
+            if off
+            else ""
+        )
+    )
+
+
+def _html(  # noqa: PLR0913 - the report's parts
     model: TaskConstraints,
     inputs: Sequence[tuple[str, str, str]],
     notes: Sequence[str],
     scored: tuple[Score, Truth] | None,
     pictures: Sequence[tuple[str, str, bytes]],
+    *,
+    plan: Plan | str,
 ) -> str:
     notes_html = "".join(f'<li class="note">{escape(n)}</li>' for n in notes)
     return page(
@@ -258,6 +297,7 @@ def _html(
             _metrics_html(*scored) if scored is not None else "",
             _sttcs_html(model, scored),
             _structure_html(model),
+            _plan_html(plan),
             figures_html(pictures),
         ],
     )
@@ -290,6 +330,14 @@ def _pictures(
         caption = f"The first {len(shown)} demonstrations"
         pictures.append(("timeline.png", caption, png_bytes(timeline_figure(keypoints, shown))))
     return pictures
+
+
+def _plan(model: TaskConstraints) -> Plan | str:
+    """The plan of all actions, or why there is none (the report shows either)."""
+    try:
+        return plan_model(model)
+    except (InfeasibleError, UsageError) as err:
+        return str(err)
 
 
 def _metrics(
@@ -358,6 +406,10 @@ def report(
     elif pairs:
         found.notes.append("no APKM: the GMMs of the chosen pairs are left out")
     pictures = _pictures(model, found.apkm, found.keypoints, chosen, demos)
+    planned = _plan(model)
+    if isinstance(planned, Plan):
+        caption = "The plan of all actions, one row per hand"
+        pictures.append(("plan.png", caption, png_bytes(plan_timeline(planned))))
     result = scored[0] if scored is not None else None
 
     written: list[Path] = []
@@ -368,7 +420,7 @@ def report(
     with atomic_output(output_dir / "metrics.json") as tmp:
         text = json.dumps(_metrics(model, inputs, result), indent=1, allow_nan=False)
         tmp.write_text(text + "\n", encoding="utf-8")
-    text = _html(model, inputs, found.notes, scored, pictures)
+    text = _html(model, inputs, found.notes, scored, pictures, plan=planned)
     with atomic_output(output_dir / "report.html") as tmp:  # last: the set is complete
         tmp.write_text(text, encoding="utf-8")
     return ReportResult(

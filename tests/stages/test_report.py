@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import re
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -170,7 +170,7 @@ def test_report_is_one_self_contained_html_file(full: Path) -> None:
     assert "<script" not in page
     assert "<link" not in page
     sources = re.findall(r'src="([^"]*)"', page)
-    assert len(sources) == 6  # graph, four GMM panels, timelines
+    assert len(sources) == 7  # graph, four GMM panels, timelines, plan
     assert all(s.startswith("data:image/png;base64,") for s in sources)
     assert "url(" not in page
 
@@ -223,6 +223,7 @@ def test_report_saves_each_picture_beside_the_html(full: Path) -> None:
         "gmm_hold_cup__pour_milk.png",
         "gmm_lift_cup__hold_cup.png",
         "graph.png",
+        "plan.png",
         "timeline.png",
     ]
     assert all(p.read_bytes().startswith(b"\x89PNG") for p in full.glob("*.png"))
@@ -257,7 +258,7 @@ def test_a_missing_apkm_leaves_its_pictures_out_and_says_so(
     assert "'nowhere/apkm.json'" in result.notes[0]
     page = result.html.read_text(encoding="utf-8")
     assert "the APKM is not found" in page
-    assert [p.name for p in result.pictures] == ["graph.png"]
+    assert [p.name for p in result.pictures] == ["graph.png", "plan.png"]
     assert json.loads(result.metrics.read_text(encoding="utf-8"))["tp"] == 3
 
 
@@ -280,7 +281,7 @@ def test_relative_inputs_are_found_beside_the_file_that_records_them(
     result = report(constraints, tmp_path / "out", pairs=[("hold cup", "pour milk")], demos=2)
     assert result.notes == ()
     names = [p.name for p in result.pictures]
-    assert names == ["graph.png", "gmm_hold_cup__pour_milk.png", "timeline.png"]
+    assert names == ["graph.png", "gmm_hold_cup__pour_milk.png", "timeline.png", "plan.png"]
 
 
 def test_a_changed_apkm_is_noted(pipeline: Pipeline, tmp_path: Path) -> None:
@@ -337,3 +338,30 @@ def test_text_is_escaped_for_html(tmp_path: Path) -> None:
     assert "<b>" not in page
     assert "<script>" not in page
     assert row("&lt;b&gt;", "after", "a&amp;b", "0.800") in page.replace(' class="num"', "")
+
+
+def test_report_shows_the_plan_of_all_actions(full: Path) -> None:
+    html = (full / "report.html").read_text(encoding="utf-8")
+    plan = html[html.index("<h2>Plan</h2>") :]
+    assert "STTCs held" in plan
+    # hold cup contains pour milk: pouring starts 0.5 s after the cup is held.
+    assert "<td>hold cup</td>" in plan
+    assert "<td>pour milk</td>" in plan
+
+
+def test_a_model_without_a_plan_is_reported_with_the_reason(
+    pipeline: Pipeline, tmp_path: Path
+) -> None:
+    model = constraints_of(pipeline.apkm)
+    # Pouring that lasts longer than holding the cup it goes into can have no plan.
+    hold = model.durations["hold cup"]
+    durations = dict(model.durations)
+    durations["pour milk"] = replace(durations["pour milk"], min=hold.max + 1, max=hold.max + 2)
+    constraints = write_model(
+        tmp_path / "constraints.json", replace(model, durations=durations), "apkm.json"
+    )
+    result = report(constraints, tmp_path / "out")
+    html = result.html.read_text(encoding="utf-8")
+    assert "No plan of all actions: no plan: constraints conflict:" in html
+    assert "hold cup contains pour milk" in html
+    assert "plan.png" not in [p.name for p in result.pictures]
