@@ -13,7 +13,8 @@ same ``apkm.json`` and ``constraints.json`` as ``ttm-pipe fit`` and ``ttm-pipe i
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import pandas as pd
@@ -29,8 +30,10 @@ from pipeline.model.apkm import APKM
 from pipeline.model.constraints import SSTTC, Method, TaskConstraints
 from pipeline.model.inference import DEFAULT_TAU, infer_constraints
 from pipeline.model.mixture import DEFAULT_MIN_STD
+from pipeline.model.plan import Plan
 from pipeline.stages.fit import DEFAULT_IGNORE, FitOptions, fit_table
 from pipeline.stages.infer import DEFAULT_EPSILON, InferOptions
+from pipeline.stages.plan import PlanOptions, plan_model
 
 __all__ = ["TaskModel", "learn", "load_keypoints"]
 
@@ -117,6 +120,24 @@ class TaskModel:
         """The SSTTCs of the pair, as stored (a1 < a2)."""
         pair = tuple(sorted((a1, a2)))
         return [s for s in self.constraints.ssttcs if (s.a1, s.a2) == pair]
+
+    def plan(
+        self, actions: Sequence[str] | None = None, options: PlanOptions | None = None
+    ) -> Plan:
+        """A timed bimanual plan of ``actions`` (default: all), as ``ttm-pipe plan`` makes.
+
+        >>> plan = model.plan(["hold cup", "pour milk"])  # doctest: +SKIP
+        >>> plan.action("pour milk").start - plan.action("hold cup").start  # doctest: +SKIP
+        0.47...
+
+        Raises:
+            UsageError: An action is not in the model, or an option is out of range.
+            InfeasibleError: The constraints cannot hold together (naming them).
+        """
+        options = options or PlanOptions()
+        if actions is not None:
+            options = replace(options, actions=tuple(actions))
+        return plan_model(self.constraints, options)
 
     def save(self, folder: Path | str) -> tuple[Path, Path]:
         """Write ``apkm.json`` and ``constraints.json`` into ``folder``."""

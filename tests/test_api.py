@@ -187,6 +187,17 @@ def test_ssttcs_of_contains_time_both_ends_with_their_signs(model: TaskModel) ->
     assert model.ssttcs("hold cup", "teleport") == []
 
 
+def test_plan_synchronises_hold_cup_and_pour_milk_by_their_ssttcs(model: TaskModel) -> None:
+    plan = model.plan(["hold cup", "pour milk"])
+    hold, pour = plan.action("hold cup"), plan.action("pour milk")
+    by_keypoints = {s.keypoints: s for s in model.ssttcs("hold cup", "pour milk")}
+    assert hold.start - pour.start == pytest.approx(by_keypoints["start-start"].mean, abs=1e-6)
+    assert hold.end - pour.end == pytest.approx(by_keypoints["end-end"].mean, abs=1e-6)
+    assert {hold.hand, pour.hand} == {"left", "right"}
+    with pytest.raises(UsageError, match="no action 'teleport' in the model"):
+        model.plan(["hold cup", "teleport"])
+
+
 def test_save_then_load_gives_equal_constraints(model: TaskModel, tmp_path: Path) -> None:
     apkm_path, constraints_path = model.save(tmp_path / "model")
     assert (apkm_path, constraints_path) == (
