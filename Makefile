@@ -16,13 +16,14 @@ KEYPOINTS := $(foreach d,$(DATASETS),build/$(d)/keypoints.parquet) \
              $(foreach f,$(FORMATS),build/$(f)/keypoints.parquet)
 TIMELINES := $(foreach d,$(DATASETS),build/$(d)/timeline.png)
 REPORTS   := $(foreach d,$(DATASETS),build/$(d)/report/report.html)
+PLANS     := $(foreach d,$(DATASETS),build/$(d)/plan.json)
 BENCHMARKS := pouring muesli motor_disassembly
 
 .PHONY: all venv test lint format sample-logs figures sweep bench evaluate clean
 .DELETE_ON_ERROR:
 .SECONDEXPANSION:
 
-all: $(KEYPOINTS) $(TIMELINES) $(REPORTS)
+all: $(KEYPOINTS) $(TIMELINES) $(REPORTS) $(PLANS)
 
 venv: $(STAMP)
 
@@ -53,6 +54,10 @@ build/%/constraints.json: build/%/apkm.json
 # Scored against the dataset's truth.json where it has one.
 build/%/report/report.html: build/%/constraints.json
 	$(TTM) report $< -o $(@D) $(if $(wildcard sample_logs/$*/truth.json),--truth sample_logs/$*/truth.json)
+
+# The plan of all actions, also as MCAP (to view in Foxglove, or extract) and a picture.
+build/%/plan.json: build/%/constraints.json
+	$(TTM) plan $< -o $@ --mcap build/$*/plan.mcap --timeline build/$*/plan.png
 
 build/%/timeline.png: build/%/keypoints.parquet
 	$(TTM) timeline $< -o $@ --count 3 --title "$*: the first 3 demonstrations"
@@ -114,6 +119,7 @@ figures: $(foreach b,$(BENCHMARKS),build/$(b)/keypoints.parquet) sweep \
 	cp build/sweep/sweep.png sample_logs/figures/tau_sweep.png
 	cp build/pouring/report/gmm_hold_cup__pour_milk.png sample_logs/figures/gmm_pouring.png
 	cp build/muesli/report/graph.png sample_logs/figures/graph_muesli.png
+	$(foreach b,$(BENCHMARKS),cp build/$(b)/report/plan.png sample_logs/figures/plan_$(b).png &&) true
 	$(foreach b,$(BENCHMARKS),$(TTM) timeline build/$(b)/keypoints.parquet \
 		-o sample_logs/figures/timeline_$(b).png --count 3 \
 		--title "$(b): 3 synthetic demonstrations" &&) true

@@ -61,8 +61,8 @@ def plan_document(plan: Plan, source: dict[str, str]) -> dict[str, Any]:
                 "mean": t.mean,
                 "std": t.std,
                 "weight": t.weight,
-                "value": round(t.value, 9),
-                "deviation": round(t.deviation, 9),
+                "value": round(t.value, 9) + 0.0,  # + 0.0: no -0.0 in the artefact
+                "deviation": round(t.deviation, 9) + 0.0,
             }
             for t in plan.targets
         ],

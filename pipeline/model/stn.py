@@ -28,9 +28,10 @@ from pipeline.errors import InfeasibleError
 __all__ = ["Bound", "Target", "TemporalNetwork", "best_timing"]
 
 _TOL = 1e-9  # seconds: rounding of float bounds, far below any label resolution
-# Relative slack on the optimum when a second LP picks the earliest of the optimal
-# timings: above HiGHS's feasibility tolerance (1e-7), so the optimum stays feasible.
-_OPTIMUM_SLACK = 1e-7
+# Relative slack on an objective's optimum while later objectives are optimised. The
+# optimum stays feasible however small it is (HiGHS accepts rows within its 1e-7
+# tolerance); the smaller, the less a later objective can trade away an earlier one.
+_OPTIMUM_SLACK = 1e-9
 
 Target = tuple[int, int, float, float]
 """``(i, j, value, weight)``: a wish that ``t[j] - t[i]`` be ``value``, at ``weight`` per s."""
