@@ -414,10 +414,12 @@ def _sort_keys(
         of = {a: s for s in observed for a in s}
         graph: nx.DiGraph[tuple[str, ...]] = nx.DiGraph()
         graph.add_nodes_from(observed)
+        chosen = set(selection)
+        restricted = [next((a for a in s if a in chosen), None) for s in model.subtasks]
         for i, j in model.subtask_precedences:
-            first, then = model.subtasks[i], model.subtasks[j]
-            if first[0] in of and then[0] in of:
-                graph.add_edge(of[first[0]], of[then[0]])
+            first, then = restricted[i], restricted[j]
+            if first is not None and then is not None:
+                graph.add_edge(of[first], of[then])
         if not nx.is_directed_acyclic_graph(graph):  # pragma: no cover - inference orders them
             return keys
         orders = islice(nx.all_topological_sorts(graph), MAX_SUBTASK_ORDERS)
@@ -481,8 +483,9 @@ def plan_task(
     """Plan ``actions`` (default: all of the model's) as described in the module docstring.
 
     Raises:
-        ValueError: An action is not in the model or has no statistics (of its hand:
-            a model fitted before they were recorded), or ``config`` is out of range.
+        ValueError: An action is not in the model or has no duration statistics, or
+            ``config`` is out of range. (A model fitted before hands and starts were
+            recorded plans too: its hands follow from the constraints alone.)
         InfeasibleError: The hard constraints cannot hold together; the message and
             ``conflicts`` name the constraints (STTCs, durations, hand orders).
     """
