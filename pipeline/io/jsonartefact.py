@@ -21,6 +21,7 @@ from jsonschema.exceptions import best_match
 from pipeline.errors import InputError
 from pipeline.io.atomic import atomic_output
 from pipeline.io.contracts import load_json_contract
+from pipeline.io.files import read_whole
 
 __all__ = ["plain", "read_json_artefact", "write_json_artefact"]
 
@@ -37,14 +38,9 @@ def read_json_artefact(path: Path, contract: str, tag: str) -> dict[str, Any]:
         InputError: Missing, not JSON, of another kind or version, or not matching the
             schema (the record names the key at fault).
     """
+    data = read_whole(path)
     try:
-        doc: Any = json.loads(path.read_bytes())
-    except FileNotFoundError as err:
-        raise InputError(path, "no such file") from err
-    except IsADirectoryError as err:
-        raise InputError(path, "is a directory, not a JSON file") from err
-    except OSError as err:
-        raise InputError(path, f"cannot read: {err.strerror or err}") from err
+        doc: Any = json.loads(data)
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         kind = tag.split("/", 1)[0]
         raise InputError(path, f"not a JSON file ({kind}.json expected): {err}") from err

@@ -11,6 +11,7 @@ from jsonschema.exceptions import best_match
 
 from pipeline.errors import InputError, SpecError
 from pipeline.io.contracts import load_json_contract
+from pipeline.io.files import read_whole
 from pipeline.model.taskspec import TaskSpec, task_spec
 
 __all__ = ["TASK_SPEC_CONTRACT", "read_task_spec"]
@@ -30,11 +31,10 @@ def read_task_spec(path: Path) -> TaskSpec:
         InputError: The file is missing, not TOML, breaks the schema (naming the key),
             or names things that do not exist.
     """
+    text = read_whole(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        raise InputError(path, "no such file") from err
-    except (OSError, UnicodeDecodeError) as err:
+        data = tomllib.loads(text.decode("utf-8"))
+    except UnicodeDecodeError as err:
         raise InputError(path, f"cannot read: {err}") from err
     except tomllib.TOMLDecodeError as err:
         raise InputError(path, f"not TOML: {err}") from err

@@ -46,6 +46,7 @@ from pipeline.io.evaluation import (
 )
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
+from pipeline.limits import MAX_EVALUATE_SCENARIOS
 from pipeline.model.constraints import Method
 from pipeline.model.fuzzy import DEFAULT_EPSILON
 from pipeline.model.inference import DEFAULT_TAU
@@ -62,7 +63,12 @@ from pipeline.model.scoring import closure_of
 from pipeline.model.truth import Truth
 from pipeline.stages.evaluation_report import REPORT_FILE, SUMMARY_FILE, evaluation_report
 from pipeline.stages.extract import read_recordings
-from pipeline.stages.fit import DEFAULT_IGNORE, kept_observations, observation_columns
+from pipeline.stages.fit import (
+    DEFAULT_IGNORE,
+    check_fit_limits,
+    kept_observations,
+    observation_columns,
+)
 from pipeline.stages.parallel import parallel_map
 from pipeline.stages.progress import progress_bar
 
@@ -115,6 +121,10 @@ class EvaluateOptions:
         """Raise :class:`UsageError` for an option out of range."""
         problems = [
             (self.scenarios < 1, f"--scenarios must be at least 1, got {self.scenarios}"),
+            (
+                self.scenarios > MAX_EVALUATE_SCENARIOS,
+                f"--scenarios may be at most {MAX_EVALUATE_SCENARIOS}, got {self.scenarios}",
+            ),
             (
                 self.demos is not None and self.demos < 1,
                 f"--demos must be at least 1, got {self.demos}",
@@ -377,6 +387,7 @@ def evaluate(  # noqa: PLR0913 - keyword-only execution settings
     dataset, truth_path, output_dir = Path(dataset), Path(truth), Path(output_dir)
     truth_model = read_truth(truth_path)
     kept = kept_observations(_read_dataset(dataset, show_progress), options.ignore)
+    check_fit_limits(kept, dataset)
     actions = set(kept["action"])
     if len(actions) < 2:  # noqa: PLR2004 - a pair needs two actions
         ignored = ", ".join(options.ignore) or "none"

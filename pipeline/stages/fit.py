@@ -19,6 +19,7 @@ from pipeline.errors import InputError, UsageError
 from pipeline.io.apkm import write_apkm
 from pipeline.io.digest import sha256_of
 from pipeline.io.keypoints import read_keypoints
+from pipeline.limits import MAX_ACTIONS, MAX_SAMPLES_PER_PAIR, MAX_TOTAL_SAMPLES
 from pipeline.model.apkm import APKM, Mapper, fit_apkm, pair_count
 from pipeline.model.batched_mixture import fit_mixtures
 from pipeline.model.mixture import DEFAULT_MIN_STD, BatchFitter, MixtureConfig, fit_each
@@ -103,6 +104,35 @@ def kept_observations(table: pd.DataFrame, ignore: Sequence[str]) -> pd.DataFram
     return table[~(table["verb"].isin(ignored) | table["action"].isin(ignored))]
 
 
+def check_fit_limits(table: pd.DataFrame, source: Path | str) -> None:
+    """Refuse a table whose APKM would exceed :mod:`pipeline.limits`, before fitting it.
+
+    The observation pairs of (a1, a2) number sum over demonstrations of n1 * n2, the
+    (a1, a2) entry of C^T C for the demonstrations-by-actions count matrix C: counted
+    without forming a single difference.
+
+    Raises:
+        InputError: Too many actions, or too many observation pairs (naming ``source``).
+    """
+    counts = pd.crosstab(table["demo_id"], table["action"])
+    if counts.shape[1] > MAX_ACTIONS:
+        msg = f"{counts.shape[1]} actions to pair; the fit takes at most {MAX_ACTIONS}"
+        raise InputError(source, msg)
+    c = counts.to_numpy(np.int64)
+    pairs = np.triu(c.T @ c, k=1)
+    if pairs.size and (most := int(pairs.max())) > MAX_SAMPLES_PER_PAIR:
+        i, j = np.unravel_index(int(pairs.argmax()), pairs.shape)
+        a1, a2 = counts.columns[int(i)], counts.columns[int(j)]
+        msg = (
+            f"({a1!r}, {a2!r}) have {most} observation pairs; the fit takes at most "
+            f"{MAX_SAMPLES_PER_PAIR} per action pair (an action labelled very often?)"
+        )
+        raise InputError(source, msg)
+    if (total := int(pairs.sum())) > MAX_TOTAL_SAMPLES:
+        msg = f"{total} observation pairs in all; the fit takes at most {MAX_TOTAL_SAMPLES}"
+        raise InputError(source, msg)
+
+
 def observation_columns(
     table: pd.DataFrame,
 ) -> tuple[list[str], list[str], NDArray[np.float64], NDArray[np.float64]]:
@@ -165,6 +195,7 @@ def _fit_table(
 ) -> APKM:
     _check(options)
     kept = kept_observations(table, options.ignore)
+    check_fit_limits(kept, source)
     actions = kept["action"].nunique()
     if actions < 2:  # noqa: PLR2004 - a pair needs two actions
         msg = (

@@ -19,6 +19,7 @@ from pipeline.io.atomic import atomic_output
 from pipeline.io.constraints import read_constraints
 from pipeline.io.digest import sha256_of
 from pipeline.io.plan import plan_observations, write_plan, write_plan_mcap
+from pipeline.limits import MAX_PLAN_ACTIONS
 from pipeline.model.actions import HANDS, Hand
 from pipeline.model.constraints import TaskConstraints
 from pipeline.model.plan import (
@@ -151,6 +152,10 @@ def plan_model(model: TaskConstraints, options: PlanOptions | None = None) -> Pl
         InfeasibleError: The constraints cannot hold together (naming them).
     """
     options = options or PlanOptions()
+    count = len(set(options.actions)) if options.actions is not None else len(model.actions)
+    if count > MAX_PLAN_ACTIONS:
+        msg = f"a plan takes at most {MAX_PLAN_ACTIONS} actions, got {count}: select some"
+        raise UsageError(msg)
     try:
         return plan_task(model, options.actions, options.config())
     except ValueError as err:

@@ -21,6 +21,7 @@ from pipeline.io.digest import sha256_of
 from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.io.taskspec import read_task_spec
 from pipeline.io.truth import write_truth
+from pipeline.limits import MAX_SYNTH_DEMOS
 from pipeline.model.actions import Observation
 from pipeline.model.planner import Demonstration, enumerate_executions, sample_demonstrations
 from pipeline.model.timebase import NS_PER_S
@@ -148,6 +149,9 @@ def synth(
     demos = spec.demos if options.demos is None else options.demos
     if demos < 1 or options.truth_samples < 1:
         msg = "--demos and the truth sample must be at least 1"
+        raise UsageError(msg)
+    if max(demos, options.truth_samples) > MAX_SYNTH_DEMOS:
+        msg = f"synth writes at most {MAX_SYNTH_DEMOS} demonstrations, got {demos}"
         raise UsageError(msg)
     if options.format == "bimacs" and not float(spec.fps).is_integer():
         msg = f"KIT labels need a whole frame rate; the spec has {spec.fps} fps"

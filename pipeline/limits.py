@@ -1,0 +1,58 @@
+"""The limits of every stage, in one place: inputs beyond them are refused up front.
+
+Each limit keeps a run within the memory of an ordinary workstation (a few GB) and
+stops a corrupted or hostile input before it costs that memory: a stage checks its
+limits before the work they bound and refuses with an :class:`~pipeline.errors.InputError`
+or :class:`~pipeline.errors.UsageError` that names the file, the limit and the value.
+The README ("Limits") lists them.
+
+The figures are far above the bundled benchmarks and the paper's datasets (tens of
+actions, hundreds of demonstrations) and above the 10,000-demonstration run of
+``make bench``; raise one here if a real dataset needs it.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+__all__ = [
+    "MAX_ACTIONS",
+    "MAX_EVALUATE_SCENARIOS",
+    "MAX_FILE_BYTES",
+    "MAX_MESSAGE_BYTES",
+    "MAX_OBSERVATIONS",
+    "MAX_PLAN_ACTIONS",
+    "MAX_SAMPLES_PER_PAIR",
+    "MAX_SYNTH_DEMOS",
+    "MAX_TOTAL_SAMPLES",
+]
+
+MAX_FILE_BYTES: Final = 1 << 30
+"""Bytes of a file read whole into memory: CSV and KIT label files, JSON artefacts
+(apkm.json, constraints.json, truth.json, plan.json) and task specs. Recordings (bags,
+MCAP) are streamed and have no size limit; their annotation messages have one."""
+
+MAX_MESSAGE_BYTES: Final = 1 << 20
+"""Bytes of one annotation message in a recording (an ActionSegment is about 100)."""
+
+MAX_OBSERVATIONS: Final = 10_000_000
+"""Action observations in one keypoint table (about 1 GB in memory)."""
+
+MAX_ACTIONS: Final = 1_000
+"""Distinct actions a fit pairs (half a million pairs)."""
+
+MAX_SAMPLES_PER_PAIR: Final = 5_000_000
+"""Observation pairs of one action pair, over all demonstrations: each gives four
+keypoint differences, 32 bytes."""
+
+MAX_TOTAL_SAMPLES: Final = 50_000_000
+"""Observation pairs of all action pairs together (1.6 GB of keypoint differences)."""
+
+MAX_PLAN_ACTIONS: Final = 300
+"""Actions in one plan: the plan checks every pair of them for a forced overlap."""
+
+MAX_SYNTH_DEMOS: Final = 1_000_000
+"""Demonstrations ``ttm-pipe synth`` writes in one run."""
+
+MAX_EVALUATE_SCENARIOS: Final = 100_000
+"""Learning scenarios of one evaluation."""
