@@ -568,7 +568,7 @@ def test_skip_invalid_keeps_the_good_rows_and_lists_every_rejected_record(
         rec / "demo_02.mcap",
         [(o.end_ns, json_of(o)) for o in demos[10:20]] + [(bad_time, b'{"hand":"left"}')],
     )
-    # demo_03 as a ROS 1 bag that is cut in half: unreadable as a whole.
+    # demo_03 as a ROS 1 bag that is cut in half, before its first message.
     bag = rec / "demo_03.bag"
     writers.write_ros1_bag(bag, demos[20:30])
     truncate(bag)
@@ -579,8 +579,10 @@ def test_skip_invalid_keeps_the_good_rows_and_lists_every_rejected_record(
     assert result.exit_code == 0, result.output
     assert result.stdout == ""
     rejected_out = rejected_path(out)
+    cut = bag.stat().st_size  # inside the bag header's padding: no message is left
     assert result.stderr.splitlines() == [
         f"extract: 20 observations of 2 demonstrations from 3 recordings -> {out}",
+        f"extract: {bag} is truncated at byte {cut}: recovered 0 complete messages before the cut",
         f"extract: skipped 7 invalid records -> {rejected_out}",
     ]
     assert rows_of(out) == as_rows(demos[:20])
@@ -604,7 +606,9 @@ def test_skip_invalid_keeps_the_good_rows_and_lists_every_rejected_record(
     assert reasons[mcap_path, f"{DEFAULT_TOPIC}@{bad_time}"].startswith(
         "does not match the ActionSegment JSON schema"
     )
-    assert reasons[bag, None].startswith("unreadable recording: ")
+    assert reasons[bag, None] == (
+        f"file truncated at byte {cut}: 0 complete messages recovered, the rest lost"
+    )
 
 
 def test_skip_invalid_keeps_the_rows_of_a_truncated_csv_before_the_cut(

@@ -19,6 +19,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Final, Literal
 
+from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_ros2.writer import Writer as McapRos2Writer
 from rosbags.rosbag1 import Writer as Ros1Writer
@@ -44,6 +45,7 @@ from pipeline.model.actions import Observation
 from pipeline.model.timebase import frame_to_ns
 
 __all__ = [
+    "Compression",
     "Encoding",
     "write_bimacs",
     "write_csv",
@@ -56,7 +58,16 @@ __all__ = [
 Encoding = Literal["segment", "string"]
 """How a ROS recording carries a segment: an ActionSegment, or its JSON in a String."""
 
+Compression = Literal["zstd", "lz4", "none"]
+"""How an MCAP file's chunks are compressed."""
+
 _LIBRARY: Final = f"ttm-pipe {__version__}"
+_COMPRESSION: Final[dict[Compression, CompressionType]] = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
+_CHUNK_SIZE: Final = 1024 * 1024  # the mcap writers' default
 
 
 def _by_log_time(observations: Iterable[Observation]) -> list[Observation]:
@@ -119,19 +130,27 @@ def write_ros1_bag(
             writer.write(conn, _log_time(obs), store.serialize_ros1(msg, msgtype))
 
 
-def write_mcap_ros2(
+def write_mcap_ros2(  # noqa: PLR0913 - keyword-only settings of the writer
     path: Path,
     observations: Iterable[Observation],
     *,
     encoding: Encoding = "segment",
     topic: str = DEFAULT_TOPIC,
+    chunk_size: int = _CHUNK_SIZE,
+    compression: Compression = "zstd",
 ) -> None:
-    """Write a ROS 2 (CDR) MCAP file with ``mcap-ros2-support``."""
+    """Write a ROS 2 (CDR) MCAP file with ``mcap-ros2-support``.
+
+    ``chunk_size`` (bytes) and ``compression`` are the writer's chunking: a chunk is
+    written once it holds that many bytes, and at the end.
+    """
     store = ros2_typestore()
     msgtype = STRING if encoding == "string" else ACTION_SEGMENT
     msgdef, _ = store.generate_msgdef(msgtype, ros_version=2)
     with path.open("wb") as stream:
-        writer = McapRos2Writer(stream)
+        writer = McapRos2Writer(
+            stream, chunk_size=chunk_size, compression=_COMPRESSION[compression]
+        )
         schema = writer.register_msgdef(msgtype, msgdef)
         for obs in _by_log_time(observations):
             if encoding == "string":
@@ -152,14 +171,29 @@ def write_mcap_ros2(
 
 
 def write_mcap_json(
-    path: Path, observations: Iterable[Observation], *, topic: str = DEFAULT_TOPIC
+    path: Path,
+    observations: Iterable[Observation],
+    *,
+    topic: str = DEFAULT_TOPIC,
+    chunk_size: int | None = _CHUNK_SIZE,
+    compression: Compression = "zstd",
 ) -> None:
-    """Write an MCAP file with a JSON-encoded channel (schema encoding ``jsonschema``)."""
+    """Write an MCAP file with a JSON-encoded channel (schema encoding ``jsonschema``).
+
+    ``chunk_size`` (bytes) and ``compression`` are the writer's chunking, as in
+    :func:`write_mcap_ros2`; a ``chunk_size`` of ``None`` writes no chunks (each
+    message a record of its own, as a live recorder may write them).
+    """
     schema_text = (schemas_dir() / "action_segment.schema.json").read_bytes()
     # The embedded schema is compacted so that the file does not depend on indentation.
     schema_data = json.dumps(json.loads(schema_text), separators=(",", ":")).encode()
     with path.open("wb") as stream:
-        writer = McapWriter(stream)
+        writer = McapWriter(
+            stream,
+            chunk_size=chunk_size or _CHUNK_SIZE,
+            compression=_COMPRESSION[compression],
+            use_chunking=chunk_size is not None,
+        )
         writer.start(profile="", library=_LIBRARY)
         schema_id = writer.register_schema("ttm_msgs/ActionSegment", "jsonschema", schema_data)
         channel_id = writer.register_channel(topic, "json", schema_id)

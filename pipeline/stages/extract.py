@@ -4,8 +4,11 @@ It finds the recordings in the sources, reads each with the reader its content c
 for, checks the segments against the keypoint table's rules, and writes the table. By
 default the first bad record is an error; with ``skip_invalid`` every bad record (or
 unreadable recording) is left out and written, with its reason, to
-``<out>.rejected.parquet``. :func:`read_recordings` is the same reading, in memory (the
-evaluate stage reads recordings with it).
+``<out>.rejected.parquet``. A truncated recording (a recorder that crashed) is an error
+too by default; with ``skip_invalid`` its complete messages are kept and the loss is one
+:class:`~pipeline.io.records.Truncated` entry of the rejected list.
+:func:`read_recordings` is the same reading, in memory (the evaluate stage reads
+recordings with it).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from pipeline.io.digest import sha256_of
 from pipeline.io.keypoints import InputDigest, check_segments, keypoints_table, write_keypoints
 from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.io.readers import ReadOptions, discover, reader_for
-from pipeline.io.records import Rejected, Segment
+from pipeline.io.records import Rejected, Segment, Truncated
 from pipeline.io.rejected import rejected_path, write_rejected
 from pipeline.stages.progress import progress_bar
 
@@ -55,6 +58,11 @@ class ExtractResult:
     rejected: tuple[Rejected, ...] = ()
     rejected_output: Path | None = field(default=None)
 
+    @property
+    def truncated(self) -> tuple[Truncated, ...]:
+        """The truncated recordings among the rejected, with what was recovered of each."""
+        return tuple(r for r in self.rejected if isinstance(r, Truncated))
+
 
 @dataclass(frozen=True, slots=True)
 class Extracted:
@@ -65,13 +73,19 @@ class Extracted:
             metadata, as :func:`extract` writes it.
         demos: Number of demonstrations in it.
         recordings: Number of recordings read.
-        rejected: The records left out (``skip_invalid`` only).
+        rejected: The records left out (``skip_invalid`` only); a truncated recording's
+            loss is a :class:`~pipeline.io.records.Truncated` among them.
     """
 
     table: pa.Table
     demos: int
     recordings: int
     rejected: tuple[Rejected, ...] = ()
+
+    @property
+    def truncated(self) -> tuple[Truncated, ...]:
+        """The truncated recordings among the rejected, with what was recovered of each."""
+        return tuple(r for r in self.rejected if isinstance(r, Truncated))
 
 
 def read_recordings(

@@ -15,6 +15,11 @@ MCAP, JSON-encoded channels               ``mcap-json`` (mcap)
 ``*.csv``                                 ``csv``
 ``*.json``                                ``bimacs`` (KIT Bimanual Actions labels)
 ========================================  =========================================
+
+A truncated recording (a recorder that crashed) has lost the index the normal readers
+need: an MCAP file without its footer, a ROS 2 bag whose mcap storage file is such a
+file, or a ROS 1 bag without a whole index goes to ``mcap-recovery`` or
+``ros1-recovery``, which read it in file order and report the cut.
 """
 
 from __future__ import annotations
@@ -31,7 +36,14 @@ from pipeline.io.readers.base import Reader, ReadOptions, Recording, library_err
 from pipeline.io.readers.bimacs import BimacsReader
 from pipeline.io.readers.csv_labels import CsvReader
 from pipeline.io.readers.mcap_json import McapJsonReader
+from pipeline.io.readers.mcap_recovery import (
+    MCAP_MAGIC,
+    McapRecoveryReader,
+    mcap_is_complete,
+    truncated_storage,
+)
 from pipeline.io.readers.ros import RosReader
+from pipeline.io.readers.ros1_recovery import ROS1_MAGIC, Ros1RecoveryReader, ros1_is_complete
 
 __all__ = [
     "READERS",
@@ -44,13 +56,21 @@ __all__ = [
 ]
 
 READERS: Final[dict[str, Reader]] = {
-    reader.name: reader for reader in (RosReader(), McapJsonReader(), CsvReader(), BimacsReader())
+    reader.name: reader
+    for reader in (
+        RosReader(),
+        McapJsonReader(),
+        McapRecoveryReader(),
+        Ros1RecoveryReader(),
+        CsvReader(),
+        BimacsReader(),
+    )
 }
 RECORDING_SUFFIXES: Final = frozenset({".bag", ".mcap", ".db3", ".csv", ".json"})
 
-_MCAP_MAGIC: Final = b"\x89MCAP0\r\n"
-_ROS1_MAGIC: Final = b"#ROSBAG V2.0\n"
 _SQLITE_MAGIC: Final = b"SQLite format 3\x00"
+_CUT_MAGIC: Final = {".mcap": (MCAP_MAGIC, "mcap-recovery"), ".bag": (ROS1_MAGIC, "ros1-recovery")}
+_BY_SUFFIX: Final = {".csv": "csv", ".json": "bimacs"}
 _ROS2_BAG_METADATA: Final = "metadata.yaml"
 
 
@@ -110,22 +130,31 @@ def reader_for(path: Path) -> Reader:
     """
     if path.is_dir():
         if _is_ros2_bag(path):
-            return READERS["ros"]
+            return READERS["mcap-recovery" if truncated_storage(path) else "ros"]
         raise InputError(path, f"a directory without {_ROS2_BAG_METADATA} is not a ROS 2 bag")
     try:
         with path.open("rb") as stream:
             head = stream.read(16)
     except OSError as err:
         raise InputError(path, f"cannot read: {err.strerror or err}") from err
-    if head.startswith(_MCAP_MAGIC):
-        return READERS[_mcap_kind(path)]
-    if head.startswith((_ROS1_MAGIC, _SQLITE_MAGIC)):
-        return READERS["ros"]
+    return READERS[_file_kind(path, head)]
+
+
+def _file_kind(path: Path, head: bytes) -> str:
+    """Return the name of the reader of a file that starts with ``head``."""
     suffix = path.suffix.lower()
-    if suffix == ".csv":
-        return READERS["csv"]
-    if suffix == ".json":
-        return READERS["bimacs"]
+    if head.startswith(MCAP_MAGIC):
+        return _mcap_kind(path) if mcap_is_complete(path) else "mcap-recovery"
+    if head.startswith(ROS1_MAGIC):
+        return "ros" if ros1_is_complete(path) else "ros1-recovery"
+    if head.startswith(_SQLITE_MAGIC):
+        return "ros"
+    # A file cut inside its magic (or empty) is a truncated recording of its suffix's kind.
+    cut = _CUT_MAGIC.get(suffix)
+    if cut is not None and cut[0].startswith(head):
+        return cut[1]
+    if suffix in _BY_SUFFIX:
+        return _BY_SUFFIX[suffix]
     msg = "not a recording ttm-pipe can read (MCAP, ROS 1 or ROS 2 bag, CSV or KIT JSON labels)"
     raise InputError(path, msg)
 
@@ -142,7 +171,7 @@ def _mcap_kind(path: Path) -> str:
     if "cdr" in encodings and "json" not in encodings:
         return "ros"
     if "json" in encodings or not encodings:
-        # No summary (a truncated file) and no ROS profile: the JSON reader reports it.
+        # No summary (the footer says so) and no ROS profile: the JSON reader reads it.
         return "mcap-json"
     listed = ", ".join(sorted(encodings))
     msg = f"MCAP profile {profile!r} with message encodings {listed}: expected ros2 or json"

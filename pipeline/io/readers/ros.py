@@ -9,6 +9,7 @@ fallback for recordings that carry none.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any, Final
 
 from rosbags.highlevel import AnyReader
@@ -26,9 +27,20 @@ from pipeline.io.readers.base import ReadOptions, Recording, guarded, library_er
 from pipeline.io.records import Record, Rejected, Segment
 from pipeline.model.actions import Observation
 
-__all__ = ["RosReader"]
+__all__ = ["ACCEPTED_TYPES", "RosReader", "check_msgtype", "segment_of"]
 
-_ACCEPTED: Final = (ACTION_SEGMENT, STRING)
+ACCEPTED_TYPES: Final = (ACTION_SEGMENT, STRING)
+
+
+def check_msgtype(path: Path, topic: str, msgtype: str) -> None:
+    """Check that the annotation topic carries a message type extract reads.
+
+    Raises:
+        InputError: It carries another type.
+    """
+    if msgtype not in ACCEPTED_TYPES:
+        msg = f"topic {topic!r} carries {msgtype}, expected {' or '.join(ACCEPTED_TYPES)}"
+        raise InputError(path, msg)
 
 
 class RosReader:
@@ -51,12 +63,7 @@ class RosReader:
                 msg = f"no topic {options.topic!r} (topics: {topics}); choose one with --topic"
                 raise InputError(path, msg)
             for conn in connections:
-                if conn.msgtype not in _ACCEPTED:
-                    msg = (
-                        f"topic {options.topic!r} carries {conn.msgtype}, "
-                        f"expected {' or '.join(_ACCEPTED)}"
-                    )
-                    raise InputError(path, msg)
+                check_msgtype(path, options.topic, conn.msgtype)
             messages = reader.messages(connections=connections)
             read = 0
             for item in guarded(messages, path):
@@ -68,7 +75,7 @@ class RosReader:
                 except Exception as err:  # noqa: BLE001 - any decoding failure is a bad record
                     yield Rejected(path, record, f"cannot decode {conn.msgtype}: {err}")
                     continue
-                yield _segment(message, conn.msgtype, recording, record)
+                yield segment_of(message, conn.msgtype, recording, record)
             # A damaged chunk without a checksum can end a chunk early without an error
             # from rosbags; the counts in the recording's index reveal the loss.
             expected = sum(c.msgcount for c in connections)
@@ -80,7 +87,8 @@ class RosReader:
                 reader.close()
 
 
-def _segment(msg: Any, msgtype: str, recording: Recording, record: str) -> Record:  # noqa: ANN401 - rosbags builds message classes at run time
+def segment_of(msg: Any, msgtype: str, recording: Recording, record: str) -> Record:  # noqa: ANN401 - rosbags builds message classes at run time
+    """Return the segment a decoded ActionSegment or String (JSON form) message holds."""
     if msgtype == STRING:
         try:
             obs = observation_from_json(msg.data)
