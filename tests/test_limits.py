@@ -8,6 +8,7 @@ pairs in a few thousand rows, and a sparse file is large without taking disk spa
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -15,11 +16,14 @@ from conftest import S, error_line
 from typer.testing import Result
 
 from pipeline.errors import UsageError
+from pipeline.io import writers
+from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.io.writers import write_csv
 from pipeline.limits import (
     MAX_ACTIONS,
     MAX_EVALUATE_SCENARIOS,
     MAX_FILE_BYTES,
+    MAX_MESSAGE_BYTES,
     MAX_PLAN_ACTIONS,
     MAX_SAMPLES_PER_PAIR,
     MAX_SYNTH_DEMOS,
@@ -27,6 +31,7 @@ from pipeline.limits import (
 from pipeline.model.actions import Observation
 from pipeline.model.apkm import DurationStats
 from pipeline.model.constraints import TaskConstraints
+from pipeline.stages import extract as extract_stage
 from pipeline.stages.plan import PlanOptions, plan_model
 
 Cli = Callable[..., Result]
@@ -105,3 +110,35 @@ def test_a_plan_refuses_more_actions_than_its_limit() -> None:
     with pytest.raises(UsageError, match=f"a plan takes at most {MAX_PLAN_ACTIONS} actions"):
         plan_model(model)
     assert len(plan_model(model, PlanOptions(actions=actions[:3])).actions) == 3
+
+
+@pytest.mark.parametrize(
+    "write",
+    [writers.write_mcap_ros2, writers.write_mcap_json, writers.write_ros1_bag],
+    ids=["mcap-ros2", "mcap-json", "ros1"],
+)
+def test_an_oversized_annotation_message_is_a_bad_record_rejected_before_decoding(
+    cli: Cli, tmp_path: Path, demos: list[Observation], write: Callable[..., None]
+) -> None:
+    huge = replace(demos[0], object="x" * MAX_MESSAGE_BYTES)
+    suffix = ".bag" if write is writers.write_ros1_bag else ".mcap"
+    recording = tmp_path / f"rec{suffix}"
+    write(recording, [huge, *demos[1:]])
+    line = error_line(cli("extract", recording, "-o", tmp_path / "k.parquet"))
+    assert f"{recording}: {DEFAULT_TOPIC}@{huge.end_ns}: message of " in line
+    assert f"an annotation message may have at most {MAX_MESSAGE_BYTES}" in line
+    result = cli("extract", recording, "-o", tmp_path / "k.parquet", "--skip-invalid")
+    assert result.exit_code == 0, result.output
+    assert "skipped 1 invalid record" in result.stderr
+
+
+def test_extract_refuses_more_records_than_one_table_takes(
+    cli: Cli, tmp_path: Path, demos: list[Observation], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # 10 million records cost a test too much: the same check, with a limit of 5.
+    monkeypatch.setattr(extract_stage, "MAX_OBSERVATIONS", 5)
+    labels = tmp_path / "labels.csv"
+    write_csv(labels, demos)
+    for flags in ((), ("--skip-invalid",)):
+        line = error_line(cli("extract", labels, "-o", tmp_path / "k.parquet", *flags))
+        assert f"more than 5 records by {labels}" in line

@@ -27,6 +27,7 @@ from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.io.readers import ReadOptions, discover, reader_for
 from pipeline.io.records import Rejected, Segment, Truncated
 from pipeline.io.rejected import rejected_path, write_rejected
+from pipeline.limits import MAX_OBSERVATIONS
 from pipeline.stages.progress import progress_bar
 
 __all__ = ["ExtractOptions", "ExtractResult", "Extracted", "extract", "read_recordings"]
@@ -114,6 +115,14 @@ def read_recordings(
         for recording in recordings:
             try:
                 for record in reader_for(recording.path).read(recording, read_options):
+                    if len(segments) + len(rejected) >= MAX_OBSERVATIONS:
+                        # A UsageError, not an InputError: --skip-invalid must not skip it.
+                        msg = (
+                            f"more than {MAX_OBSERVATIONS} records by {recording.path}: "
+                            "one keypoint table takes at most that many; extract fewer "
+                            "recordings at a time"
+                        )
+                        raise UsageError(msg)
                     if isinstance(record, Segment):
                         segments.append(record)
                     elif options.skip_invalid:

@@ -10,9 +10,10 @@ from typing import Protocol, TypeVar
 
 from pipeline.errors import InputError, PipelineError
 from pipeline.io.messages import DEFAULT_TOPIC
-from pipeline.io.records import Record
+from pipeline.io.records import Record, Rejected
+from pipeline.limits import MAX_MESSAGE_BYTES
 
-__all__ = ["ReadOptions", "Reader", "Recording", "guarded", "library_errors"]
+__all__ = ["ReadOptions", "Reader", "Recording", "guarded", "library_errors", "oversized"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,3 +102,18 @@ def guarded(items: Iterator[T], path: Path) -> Iterator[T]:
             except StopIteration:
                 return
         yield item
+
+
+def oversized(path: Path, record: str, data: bytes) -> Rejected | None:
+    """The rejection of a message larger than :data:`~pipeline.limits.MAX_MESSAGE_BYTES`.
+
+    Checked before decoding: an ActionSegment takes about 100 bytes, and a huge one
+    is a corrupted or foreign message that would cost its size again once decoded.
+    """
+    if len(data) <= MAX_MESSAGE_BYTES:
+        return None
+    reason = (
+        f"message of {len(data)} bytes; an annotation message may have at most "
+        f"{MAX_MESSAGE_BYTES} (pipeline/limits.py)"
+    )
+    return Rejected(path, record, reason)

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from pipeline.errors import InputError
+from pipeline.io.files import read_whole
 from pipeline.io.readers.base import ReadOptions, Recording
 from pipeline.io.records import Record, Rejected, Segment
 from pipeline.model.actions import Observation
@@ -45,7 +46,7 @@ class BimacsReader:
         """Yield one segment per labelled interval of each hand."""
         path = recording.path
         try:
-            doc: Any = json.loads(path.read_bytes())
+            doc: Any = json.loads(read_whole(path))
         except (json.JSONDecodeError, UnicodeDecodeError) as err:
             raise InputError(path, f"not JSON: {err}") from err
         if not isinstance(doc, dict) or not set(BIMACS_HANDS) <= doc.keys():

@@ -14,7 +14,7 @@ from mcap.summary import Summary
 
 from pipeline.errors import InputError
 from pipeline.io.messages import observation_from_json
-from pipeline.io.readers.base import ReadOptions, Recording, guarded, library_errors
+from pipeline.io.readers.base import ReadOptions, Recording, guarded, library_errors, oversized
 from pipeline.io.records import Record, Rejected, Segment
 
 __all__ = ["McapJsonReader"]
@@ -56,6 +56,9 @@ class McapJsonReader:
                 read += 1
                 _schema, channel, message = item
                 record = f"{channel.topic}@{message.log_time}"
+                if too_large := oversized(path, record, message.data):
+                    yield too_large
+                    continue
                 try:
                     obs = observation_from_json(message.data)
                 except ValueError as err:

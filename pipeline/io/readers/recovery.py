@@ -25,7 +25,7 @@ from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_
 
 from pipeline.errors import InputError
 from pipeline.io.messages import observation_from_json, ros1_typestore, ros2_typestore
-from pipeline.io.readers.base import Recording, library_errors
+from pipeline.io.readers.base import Recording, library_errors, oversized
 from pipeline.io.readers.ros import check_msgtype, segment_of
 from pipeline.io.records import Record, Rejected, Segment
 
@@ -151,6 +151,8 @@ class Decoder:
         self.recovered += 1
         path = self.recording.path
         record = f"{channel.topic}@{log_time}"
+        if too_large := oversized(path, record, data):
+            return too_large
         if channel.store is None:
             try:
                 obs = observation_from_json(data)

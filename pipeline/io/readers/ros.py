@@ -23,7 +23,7 @@ from pipeline.io.messages import (
     ros1_typestore,
     ros2_typestore,
 )
-from pipeline.io.readers.base import ReadOptions, Recording, guarded, library_errors
+from pipeline.io.readers.base import ReadOptions, Recording, guarded, library_errors, oversized
 from pipeline.io.records import Record, Rejected, Segment
 from pipeline.model.actions import Observation
 
@@ -70,6 +70,9 @@ class RosReader:
                 read += 1
                 conn, log_time, raw = item
                 record = f"{conn.topic}@{log_time}"
+                if too_large := oversized(path, record, raw):
+                    yield too_large
+                    continue
                 try:
                     message = reader.deserialize(raw, conn.msgtype)
                 except Exception as err:  # noqa: BLE001 - any decoding failure is a bad record
