@@ -10,13 +10,14 @@ floats by ``repr``, so the same artefact always gives the same bytes.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, is_dataclass
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 from jsonschema import Draft202012Validator
-from jsonschema.exceptions import best_match
+from jsonschema.exceptions import ValidationError, best_match
 
 from pipeline.errors import InputError
 from pipeline.io.atomic import atomic_output
@@ -26,9 +27,45 @@ from pipeline.io.files import read_whole
 __all__ = ["plain", "read_json_artefact", "write_json_artefact"]
 
 
+_BULK: Final = 16  # numeric lists longer than this are validated by representatives
+
+
 @cache
 def _validator(contract: str) -> Draft202012Validator:
     return Draft202012Validator(load_json_contract(contract))
+
+
+def _skeleton(value: Any) -> Any:  # noqa: ANN401 - any JSON value
+    """``value`` with each long list of plain numbers cut to its extremes, per type.
+
+    jsonschema checks a number in tens of microseconds: the millions of samples of a
+    large ``apkm.json`` would take minutes. A list of ints (or floats) satisfies a
+    type, ``minimum`` or ``maximum`` constraint on its items iff its least and greatest
+    items do, so the schema sees those (and any NaN or infinity) instead, padded to
+    ``_BULK + 1`` items so that ``minItems`` and ``maxItems`` up to ``_BULK`` judge as
+    on the whole list. No contract puts ``uniqueItems`` on a list of numbers.
+    """
+    if isinstance(value, dict):
+        return {k: _skeleton(v) for k, v in value.items()}
+    if not isinstance(value, list):
+        return value
+    if len(value) > _BULK:
+        kinds = {type(v) for v in value}
+        if kinds and kinds <= {int, float}:
+            kept: list[Any] = []
+            for kind in sorted(kinds, key=lambda k: k.__name__):
+                items = [v for v in value if type(v) is kind]
+                finite = [v for v in items if math.isfinite(v)]
+                kept += [min(finite), max(finite)] if finite else []
+                kept += [v for v in items if not math.isfinite(v)][:1]
+            # Still longer than _BULK, so that a maxItems of at most _BULK still fails.
+            return kept + [kept[0]] * (_BULK + 1 - len(kept))
+    return [_skeleton(v) for v in value]
+
+
+def _first_error(doc: dict[str, Any], contract: str) -> ValidationError | None:
+    error: ValidationError | None = best_match(_validator(contract).iter_errors(_skeleton(doc)))
+    return error
 
 
 def read_json_artefact(path: Path, contract: str, tag: str) -> dict[str, Any]:
@@ -49,7 +86,7 @@ def read_json_artefact(path: Path, contract: str, tag: str) -> dict[str, Any]:
         kind = tag.split("/", maxsplit=1)[0]
         msg = f"not a {kind} file of version {tag} (its schema tag is {found!r})"
         raise InputError(path, msg, "schema")
-    error = best_match(_validator(contract).iter_errors(doc))
+    error = _first_error(doc, contract)
     if error is not None:
         where = "/".join(str(p) for p in error.absolute_path) or "top level"
         raise InputError(path, f"does not match {contract}: {error.message}", where)
@@ -64,7 +101,7 @@ def write_json_artefact(doc: dict[str, Any], path: Path, contract: str) -> None:
         ValueError: ``doc`` breaks the schema (a bug of the caller).
         OutputError: The file cannot be written.
     """
-    error = best_match(_validator(contract).iter_errors(doc))
+    error = _first_error(doc, contract)
     if error is not None:
         where = "/".join(str(p) for p in error.absolute_path) or "top level"
         msg = f"artefact breaks {contract} at {where}: {error.message}"
