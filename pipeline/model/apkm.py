@@ -176,27 +176,52 @@ def keypoint_differences(
     >>> {k: v.tolist() for k, v in d[("a", "b")].items()}
     {'ss': [-1.0], 'se': [-2.0], 'es': [-0.5], 'ee': [-1.5]}
     """
-    by_demo: dict[str, dict[str, list[int]]] = {}
-    for i, (d, a) in enumerate(zip(demo, action, strict=True)):
-        by_demo.setdefault(d, {}).setdefault(a, []).append(i)
-    parts: dict[tuple[str, str], dict[Keypoints, list[NDArray[np.float64]]]] = {}
-    for d in sorted(by_demo):
-        rows = by_demo[d]
-        for a1, a2 in combinations(sorted(rows), 2):
-            j, k = np.array(rows[a1]), np.array(rows[a2])
-            s1, e1 = start[j][:, None], end[j][:, None]
-            s2, e2 = start[k][None, :], end[k][None, :]
-            diffs = {"ss": s1 - s2, "se": s1 - e2, "es": e1 - s2, "ee": e1 - e2}
-            # Labels are nanosecond times: a difference holds no more digits than that,
-            # and rounding to them keeps 1.1 - 1.0 at 0.1 s, in memory as in apkm.json.
-            diffs = {key: np.round(value, NS_DECIMALS) for key, value in diffs.items()}
-            sets = parts.setdefault((a1, a2), {key: [] for key in KEYPOINTS})
-            for key in KEYPOINTS:
-                sets[key].append(diffs[key].ravel())
-    return {
-        pair: {key: np.concatenate(chunks) for key, chunks in sets.items()}
-        for pair, sets in sorted(parts.items())
-    }
+    # One vectorised pass per pair instead of a Python loop over demonstrations (10,000
+    # demonstrations of 20 actions were 1.9 million small numpy calls).
+    demos, demo_of = np.unique(np.asarray(demo, dtype=str), return_inverse=True)
+    names, action_of = np.unique(np.asarray(action, dtype=str), return_inverse=True)
+    order = np.lexsort((np.arange(len(action_of)), demo_of, action_of))
+    bounds = np.searchsorted(action_of[order], np.arange(len(names) + 1))
+    rows = [order[bounds[a] : bounds[a + 1]] for a in range(len(names))]  # by demo, then input
+    counts = [np.bincount(demo_of[r], minlength=len(demos)) for r in rows]
+    result: dict[tuple[str, str], dict[Keypoints, NDArray[np.float64]]] = {}
+    for a1, a2 in combinations(range(len(names)), 2):
+        j, k = _pairs_within_demos(rows[a1], demo_of[rows[a1]], rows[a2], counts[a2])
+        if not len(j):
+            continue
+        diffs = {
+            "ss": start[j] - start[k],
+            "se": start[j] - end[k],
+            "es": end[j] - start[k],
+            "ee": end[j] - end[k],
+        }
+        # Labels are nanosecond times: a difference holds no more digits than that,
+        # and rounding to them keeps 1.1 - 1.0 at 0.1 s, in memory as in apkm.json.
+        result[(str(names[a1]), str(names[a2]))] = {
+            key: np.round(diffs[key], NS_DECIMALS) for key in KEYPOINTS
+        }
+    return result
+
+
+def _pairs_within_demos(
+    first: NDArray[np.intp],
+    first_demo: NDArray[np.intp],
+    second: NDArray[np.intp],
+    second_counts: NDArray[np.intp],
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Row pairs (j, k), j of ``first`` and k of ``second`` in the same demonstration.
+
+    Both are sorted by demonstration; each j meets every k of its demonstration, in
+    the order of ``second``: demonstration by demonstration, the rows of their outer
+    product.
+    """
+    repeats = second_counts[first_demo]
+    j = np.repeat(first, repeats)
+    offsets = np.concatenate([[0], np.cumsum(second_counts)[:-1]])
+    # For the r-th copy of a row j: the r-th row of ``second`` in j's demonstration.
+    copy = np.arange(len(j)) - np.repeat(np.cumsum(repeats) - repeats, repeats)
+    k = second[np.repeat(offsets[first_demo], repeats) + copy]
+    return j, k
 
 
 def mirror_samples(

@@ -12,9 +12,11 @@ from collections.abc import Callable, Sequence
 from typing import TypeVar
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pipeline.model.allen import KEYPOINTS
-from pipeline.model.apkm import APKM, Mapper, fit_apkm
+from pipeline.model.apkm import APKM, Mapper, fit_apkm, keypoint_differences
 from pipeline.model.batched_mixture import fit_mixtures
 
 T = TypeVar("T")
@@ -93,3 +95,51 @@ def test_progress_advances_by_each_chunks_pairs_as_its_result_arrives() -> None:
     # The last chunk ran first: its 27 pairs were counted before the first chunk began.
     assert mapper.progress_at_call == [0, PAIRS - 64]
     assert len(progress) == PAIRS
+
+
+def reference_differences(
+    demo: Sequence[str], action: Sequence[str], start: np.ndarray, end: np.ndarray
+) -> dict[tuple[str, str], dict[str, list[float]]]:
+    """The definition, pair by pair and demonstration by demonstration (DESIGN.md, "Fit")."""
+    found: dict[tuple[str, str], dict[str, list[float]]] = {}
+    for d in sorted(set(demo)):
+        mine = [i for i in range(len(demo)) if demo[i] == d]
+        for a1 in sorted(set(action)):
+            for a2 in sorted(set(action)):
+                if a1 >= a2:
+                    continue
+                for j in (i for i in mine if action[i] == a1):
+                    for k in (i for i in mine if action[i] == a2):
+                        sets = found.setdefault((a1, a2), {key: [] for key in KEYPOINTS})
+                        sets["ss"].append(round(start[j] - start[k], 9))
+                        sets["se"].append(round(start[j] - end[k], 9))
+                        sets["es"].append(round(end[j] - start[k], 9))
+                        sets["ee"].append(round(end[j] - end[k], 9))
+    return found
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from(["d1", "d2", "d3"]),
+            st.sampled_from(["a", "b", "c", "d"]),
+            st.integers(0, 50),
+            st.integers(1, 20),
+        ),
+        max_size=25,
+    )
+)
+def test_keypoint_differences_follow_their_definition(
+    rows: list[tuple[str, str, int, int]],
+) -> None:
+    demo = [r[0] for r in rows]
+    action = [r[1] for r in rows]
+    start = np.array([r[2] / 10 for r in rows])
+    end = start + np.array([r[3] / 10 for r in rows])
+    found = keypoint_differences(demo, action, start, end)
+    expected = reference_differences(demo, action, start, end)
+    assert list(found) == sorted(expected)
+    for pair, sets in expected.items():
+        for key in KEYPOINTS:
+            assert found[pair][key].tolist() == sets[key]
