@@ -3,7 +3,7 @@
 Run from the repository's root once the keypoint tables exist (``make bench`` builds
 them first)::
 
-    make bench                 # the whole benchmark: 7-11 minutes on 2 busy cores
+    make bench                 # the whole benchmark: 15-20 minutes on 2 busy cores
     BENCH_QUICK=1 make bench   # shrunk to iterate on (20 steps, 3 corpus draws): 2 minutes
     BENCH_FULL=1 make bench    # (b)'s scikit-learn reference at every step: 30 minutes more
 
@@ -26,6 +26,9 @@ worker processes.
 - (c) The batched fits against scikit-learn's (:mod:`quality`): on a corpus of
   benchmark draws and random sets, and on the warm-started fits of (b).
 - (d) Peak memory.
+- (e) Scale and determinism (:mod:`scale`): 10,000 synthetic motor disassembly
+  demonstrations through extract, fit and infer, twice (``fit --jobs`` 1, then 2), each
+  stage's time and peak memory, and whether the two runs give the same bytes.
 """
 
 from __future__ import annotations
@@ -69,6 +72,7 @@ from pipeline.stages.parallel import default_jobs, parallel_map
 from pipeline.stages.progress import progress_bar
 from quality import BARS, Compared, fit_chunk, random_sets
 from report import render
+from scale import DEMOS, QUICK_DEMOS, bench_scale
 
 FloatArray = NDArray[np.float64]
 Pair = tuple[str, str]
@@ -562,6 +566,11 @@ def main() -> int:
         figures["b"], ours, reference = bench_learning(datasets, settings, progress)
         load["(c)"] = os.getloadavg()[0]
         figures["c"] = bench_quality(datasets, settings, ours, reference, progress)
+        load["(e)"] = os.getloadavg()[0]
+        demos = QUICK_DEMOS if settings.quick else DEMOS
+        task = progress.add_task(f"(e) {demos} demonstrations, twice", total=None)
+        figures["e"] = bench_scale(settings.quick)
+        progress.remove_task(task)
     load["end"] = os.getloadavg()[0]
     figures["d"] = {
         "self_kib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,

@@ -18,9 +18,9 @@ _MINUTES_FROM: Final = 600.0  # s: longer times get their minutes too
 
 
 def render(figures: Figures) -> list[str]:
-    """The report's lines: a header, the sections (a) to (d), the runtime."""
+    """The report's lines: a header, the sections (a) to (e), the runtime."""
     lines = _header(figures)
-    for section in (_a(figures), _b(figures), _c(figures), _d(figures)):
+    for section in (_a(figures), _b(figures), _c(figures), _d(figures), _e(figures)):
         lines += ["", *section]
     runtime = _s(figures["runtime_s"])
     return [*lines, "", f"runtime {runtime}; the figures are in {figures['output']} too"]
@@ -251,3 +251,28 @@ def _d(figures: Figures) -> list[str]:
             f"{d['worker_kib'] / 1024:.0f} MiB at most"
         ),
     ]
+
+
+def _e(figures: Figures) -> list[str]:
+    e = figures["e"]
+    lines = [
+        (
+            f"(e) {e['demos']} synthetic motor disassembly demonstrations (one MCAP file "
+            f"each): synth {_s(e['synth']['seconds'])}, "
+            f"{e['synth']['peak_kib'] / 1024:.0f} MiB"
+        ),
+    ]
+    for run in e["runs"]:
+        stages = ", ".join(
+            f"{name} {_s(f['seconds'])} / {f['peak_kib'] / 1024:.0f} MiB"
+            for name, f in run["stages"].items()
+        )
+        lines.append(f"    fit --jobs {run['fit_jobs']}: {stages} (time / peak memory)")
+    sizes = e["runs"][0]["bytes"]
+    lines.append(
+        "    artefacts: "
+        + ", ".join(f"{name} {size / 2**20:.1f} MiB" for name, size in sizes.items())
+    )
+    same = "identical" if e["identical"] else "DIFFERENT"
+    lines.append(f"    the two runs' artefacts (sha256): {same}")
+    return lines

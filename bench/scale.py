@@ -1,0 +1,84 @@
+"""Section (e) of ``make bench``: 10,000 demonstrations, end to end, twice.
+
+``ttm-pipe synth`` writes 10,000 demonstrations of the motor disassembly task (one ROS 2
+MCAP file each); then the command line runs ``extract``, ``fit`` and ``infer`` on them
+twice, into the same paths (an artefact records its inputs' paths), the first time
+with ``fit --jobs 1``, the second with ``fit --jobs 2``. Each
+stage is its own process: its wall time and peak memory (``ru_maxrss`` of that process,
+from ``os.wait4``) are its figures. The two runs must give the same bytes in every
+artefact; the digests are compared here and recorded.
+
+``BENCH_QUICK=1`` shrinks it to 1,000 demonstrations.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Final
+
+DEMOS: Final = 10_000
+QUICK_DEMOS: Final = 1_000
+SPEC: Final = Path("sample_logs/specs/motor_disassembly.toml")
+FOLDER: Final = Path("build/bench/scale")
+
+__all__ = ["DEMOS", "QUICK_DEMOS", "bench_scale"]
+
+
+def _ttm() -> list[str]:
+    """The command line of this interpreter's ttm-pipe (the venv's console script)."""
+    script = Path(sys.executable).with_name("ttm-pipe")
+    if script.exists():
+        return [str(script)]
+    return [sys.executable, "-c", "from pipeline.cli import main; main()"]
+
+
+def _run(*args: str | Path | int) -> dict[str, Any]:
+    """Run one ttm-pipe command; its wall time (s) and peak memory (KiB)."""
+    began = time.perf_counter()
+    with subprocess.Popen(  # noqa: S603 - our own command line
+        [*_ttm(), *map(str, args)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    ) as process:
+        _, status, usage = os.wait4(process.pid, 0)
+        stderr = process.stderr.read().decode() if process.stderr else ""
+        process.returncode = os.waitstatus_to_exitcode(status)
+    if process.returncode != 0:
+        msg = f"ttm-pipe {' '.join(map(str, args))} failed ({process.returncode}): {stderr}"
+        raise RuntimeError(msg)
+    return {"seconds": time.perf_counter() - began, "peak_kib": usage.ru_maxrss}
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def bench_scale(quick: bool) -> dict[str, Any]:
+    """Synth, then two runs of extract, fit and infer; their figures and digests."""
+    demos = QUICK_DEMOS if quick else DEMOS
+    shutil.rmtree(FOLDER, ignore_errors=True)
+    recordings = FOLDER / "synth"
+    figures: dict[str, Any] = {"demos": demos}
+    figures["synth"] = _run("synth", SPEC, "-o", recordings, "--demos", demos, "--format", "mcap")
+    runs = []
+    # Both runs write to the same paths: the artefacts record the paths of their inputs.
+    out = FOLDER / "run"
+    for jobs in (1, 2):
+        stages = {
+            "extract": _run("extract", recordings / "mcap", "-o", out / "keypoints.parquet"),
+            "fit": _run("fit", out / "keypoints.parquet", "-o", out / "apkm.json", "--jobs", jobs),
+            "infer": _run("infer", out / "apkm.json", "-o", out / "constraints.json"),
+        }
+        digests = {
+            name: _digest(out / name)
+            for name in ("keypoints.parquet", "apkm.json", "constraints.json")
+        }
+        sizes = {name: (out / name).stat().st_size for name in digests}
+        runs.append({"fit_jobs": jobs, "stages": stages, "sha256": digests, "bytes": sizes})
+    figures["runs"] = runs
+    figures["identical"] = runs[0]["sha256"] == runs[1]["sha256"]
+    return figures
