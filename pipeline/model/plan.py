@@ -3,8 +3,7 @@
 The paper's showcase synchronises two unimanual movement primitives (hold cup, pour
 milk) by choosing their durations so that the SSTTCs between them hold (section
 "Showcase on Synchronizing Movement Primitives"). :func:`plan_task` does the same for
-any selection of a model's actions: it gives each one a start and a duration on the
-hand that did it most often in the demonstrations.
+any selection of a model's actions: it gives each one a hand, a start and a duration.
 
 * **Hard constraints.** Every STTC between two selected actions, as all four of its
   time point conditions with the model's equality margin eps: a strict condition keeps
@@ -15,22 +14,31 @@ hand that did it most often in the demonstrations.
   duration a robot's MP needs), every action starts at or after the plan's start, and
   a hand does one action at a time.
 * **Soft targets.** Each SSTTC's mean and each action's mean duration, weighted by
-  the inverse of their variance: the objective is the weighted sum of the absolute
-  deviations. Among the optimal timings the earliest one is taken.
+  the inverse of their variance. The deviations beyond one std are minimised first,
+  then the weighted sum of the absolute deviations; among those timings the earliest
+  one is taken.
 
-All hard constraints are bounds on differences of time points, so they form a simple
-temporal network (:mod:`pipeline.model.stn`): a conflict is found before any
+All hard constraints but the last are bounds on differences of time points: a simple
+temporal network (:mod:`pipeline.model.stn`), in which a conflict is found before any
 optimisation and named by the constraints of a negative cycle. "One action at a time"
-is a disjunction, which a linear program cannot express; the actions of each hand are
-ordered first, by a depth-first search (:class:`~pipeline.model.planner.HandOrderSearch`)
-that tries them in the order of a key (their mean observed start, or their ids) and
-keeps the first order the network allows. The timing is then one linear program
-(HiGHS, :func:`~pipeline.model.stn.best_timing`): exact and deterministic.
+is a disjunction, which a linear program cannot express, so it is settled first:
+
+1. Hands. Two actions the network does not let follow one another must overlap and go
+   on different hands, a two-colouring of the graph of such pairs; each connected part
+   of it takes the colouring that agrees most with the hands seen doing its actions.
+2. Orders. A depth-first search (:class:`~pipeline.model.planner.HandOrderSearch`)
+   tries each hand's actions in the order of a key and keeps the first order the
+   network allows. The keys (:data:`OrderKey`) put a subtask's actions together, as
+   people do them; ``best`` tries every order of the subtasks the model allows and
+   keeps the plan that meets its targets best.
+
+The timing is then a lexicographic linear program (HiGHS,
+:func:`~pipeline.model.stn.best_timing`): exact and deterministic.
 
 For the paper's two actions, "hold cup contains pour milk" with SSTTCs start-start
 -0.5 s and end-end 0.5 s, the plan starts pouring 0.5 s after the cup is held and ends
-it 0.5 s before the cup is put down, and splits what the mean durations cannot give
-onto the duration with the larger variance.
+it 0.5 s before the cup is put down, and puts what the mean durations cannot give onto
+the duration with the larger variance.
 """
 
 from __future__ import annotations
