@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import errno
 import os
 import shutil
+import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -61,9 +64,13 @@ def _reason(err: OSError, dest: Path) -> str:
 def atomic_directory(dest: Path) -> Iterator[Path]:
     """Yield a temporary folder beside ``dest``; swap it in for ``dest`` on success.
 
-    A folder cannot be replaced in one atomic step: the old one is first renamed aside,
-    the new one renamed into place, then the old one removed. An interruption leaves
-    either the old folder or the new one at ``dest`` (and at worst a hidden leftover).
+    rename(2) cannot replace a folder that has files. Where the system can, the new
+    folder and the old one swap places in one step (:func:`_exchange`) and the old one,
+    now at the temporary name, is removed: an interruption (even SIGKILL) leaves either
+    the old folder or the new one at ``dest``, and at worst a hidden leftover. Elsewhere
+    the old folder is first renamed aside, the new one renamed into place, then the old
+    one removed; a kill between the two renames leaves no folder at ``dest``, the old
+    one hidden in ``.<name>.*.old/``.
 
     Raises:
         OutputError: The folder cannot be created or renamed.
@@ -76,6 +83,9 @@ def atomic_directory(dest: Path) -> Iterator[Path]:
     try:
         yield tmp
         tmp.chmod(0o755)
+        if dest.is_dir() and not dest.is_symlink() and _exchange(tmp, dest):
+            shutil.rmtree(tmp)  # the old folder now
+            return
         old = None
         if dest.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".old", dir=dest.parent))
@@ -89,3 +99,43 @@ def atomic_directory(dest: Path) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+_AT_FDCWD = -100
+_RENAME_EXCHANGE = 2
+"""renameat2's flag to swap two existing paths (``linux/fs.h``)."""
+
+
+def _exchange(first: Path, second: Path) -> bool:
+    """Swap two paths of one folder in one atomic step; ``False`` where unsupported.
+
+    The test of issue 8 (tests/test_faults.py) killed ``synth`` between the two renames
+    of the fallback in :func:`atomic_directory` and found no recordings folder at all:
+    so on Linux (glibc >= 2.28) use renameat2(2) with ``RENAME_EXCHANGE``, which ext4,
+    xfs, btrfs and tmpfs support; the kernel or file system refusing the flag (ENOSYS,
+    EINVAL, EOPNOTSUPP) or another platform means the fallback.
+
+    Raises:
+        OSError: The swap failed for another reason (nothing was changed).
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        renameat2 = ctypes.CDLL(None, use_errno=True).renameat2
+    except (AttributeError, OSError):  # an older C library
+        return False
+    renameat2.argtypes = [
+        ctypes.c_int,
+        ctypes.c_char_p,
+        ctypes.c_int,
+        ctypes.c_char_p,
+        ctypes.c_uint,
+    ]
+    renameat2.restype = ctypes.c_int
+    paths = os.fsencode(first), os.fsencode(second)
+    if renameat2(_AT_FDCWD, paths[0], _AT_FDCWD, paths[1], _RENAME_EXCHANGE) == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in {errno.ENOSYS, errno.EINVAL, errno.EOPNOTSUPP}:
+        return False
+    raise OSError(code, os.strerror(code), os.fsdecode(second))

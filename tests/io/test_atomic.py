@@ -13,7 +13,8 @@ from conftest import FORMATS
 from typer.testing import Result
 
 from pipeline.errors import OutputError
-from pipeline.io.atomic import atomic_output
+from pipeline.io import atomic
+from pipeline.io.atomic import atomic_directory, atomic_output
 from pipeline.io.rejected import rejected_path
 from pipeline.model.actions import Observation
 
@@ -24,6 +25,13 @@ def fail_inside(dest: Path, error: BaseException) -> None:
     """Write half an artefact inside atomic_output, then fail with ``error``."""
     with atomic_output(dest) as tmp:
         tmp.write_bytes(b"half")
+        raise error
+
+
+def fail_inside_directory(dest: Path, error: BaseException) -> None:
+    """Write half a folder inside atomic_directory, then fail with ``error``."""
+    with atomic_directory(dest) as tmp:
+        (tmp / "new.mcap").write_bytes(b"half")
         raise error
 
 
@@ -154,3 +162,38 @@ def test_extract_leaves_the_previous_table_when_the_output_cannot_be_replaced(
     assert not any(out.iterdir())
     assert sorted(out.parent.iterdir()) == [out]
     assert not rejected_path(out).exists()
+
+
+def test_atomic_directory_swaps_the_new_folder_in_for_the_old_one(tmp_path: Path) -> None:
+    dest = tmp_path / "mcap"
+    dest.mkdir()
+    (dest / "old.mcap").write_bytes(OLD)
+    with atomic_directory(dest) as tmp:
+        (tmp / "new.mcap").write_bytes(b"new")
+        assert sorted(p.name for p in dest.iterdir()) == ["old.mcap"]  # untouched until done
+    assert sorted(p.name for p in dest.iterdir()) == ["new.mcap"]
+    assert stat.S_IMODE(dest.stat().st_mode) == 0o755
+    assert list(tmp_path.iterdir()) == [dest]
+
+
+def test_atomic_directory_renames_the_old_folder_aside_where_it_cannot_swap(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(atomic, "_exchange", lambda first, second: False)  # noqa: ARG005
+    dest = tmp_path / "mcap"
+    dest.mkdir()
+    (dest / "old.mcap").write_bytes(OLD)
+    with atomic_directory(dest) as tmp:
+        (tmp / "new.mcap").write_bytes(b"new")
+    assert sorted(p.name for p in dest.iterdir()) == ["new.mcap"]
+    assert list(tmp_path.iterdir()) == [dest]
+
+
+def test_atomic_directory_leaves_the_old_folder_when_the_body_raises(tmp_path: Path) -> None:
+    dest = tmp_path / "mcap"
+    dest.mkdir()
+    (dest / "old.mcap").write_bytes(OLD)
+    with pytest.raises(RuntimeError, match=r"^half written$"):
+        fail_inside_directory(dest, RuntimeError("half written"))
+    assert [(p.name, p.read_bytes()) for p in dest.iterdir()] == [("old.mcap", OLD)]
+    assert list(tmp_path.iterdir()) == [dest]
