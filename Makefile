@@ -19,7 +19,7 @@ REPORTS   := $(foreach d,$(DATASETS),build/$(d)/report/report.html)
 PLANS     := $(foreach d,$(DATASETS),build/$(d)/plan.json)
 BENCHMARKS := pouring muesli motor_disassembly
 
-.PHONY: all venv test lint format sample-logs figures sweep bench evaluate clean
+.PHONY: all venv test lint format sample-logs figures sweep bench evaluate fuzz fuzz-cases clean
 .DELETE_ON_ERROR:
 .SECONDEXPANSION:
 
@@ -66,14 +66,14 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
-	$(BIN)/ruff check pipeline tests sample_logs bench
-	$(BIN)/ruff format --check pipeline tests sample_logs bench
+	$(BIN)/ruff check pipeline tests sample_logs bench fuzz
+	$(BIN)/ruff format --check pipeline tests sample_logs bench fuzz
 	$(BIN)/mypy
 	$(BIN)/lint-imports
 
 format: $(STAMP)
-	$(BIN)/ruff format pipeline tests sample_logs bench
-	$(BIN)/ruff check --fix pipeline tests sample_logs bench
+	$(BIN)/ruff format pipeline tests sample_logs bench fuzz
+	$(BIN)/ruff check --fix pipeline tests sample_logs bench fuzz
 
 # Regenerate sample_logs/ with the real writer libraries and `ttm-pipe synth`
 # (deterministic).
@@ -92,6 +92,22 @@ sweep: $(foreach b,$(BENCHMARKS),build/$(b)/apkm.json)
 # the learning scenario at every step instead of every 10th (about 30 minutes more).
 bench: $(STAMP) $(foreach b,$(BENCHMARKS),build/$(b)/keypoints.parquet)
 	$(BIN)/python bench/bench.py
+
+# Long coverage-guided fuzz runs of extract and of the JSON artefacts and task specs
+# (README, "Reliability"), FUZZ_SECONDS each; needs the fuzz extra (atheris). Crashes go
+# to build/fuzz/crashes/.
+FUZZ_SECONDS ?= 300
+FUZZ_FLAGS = -max_total_time=$(FUZZ_SECONDS) -timeout=30 -artifact_prefix=build/fuzz/crashes/
+fuzz: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[fuzz]'
+	mkdir -p build/fuzz/crashes build/fuzz/corpus/extract build/fuzz/corpus/artefacts
+	$(BIN)/python fuzz/fuzz_extract.py $(FUZZ_FLAGS) build/fuzz/corpus/extract
+	$(BIN)/python fuzz/fuzz_artefacts.py $(FUZZ_FLAGS) build/fuzz/corpus/artefacts
+
+# The hypothesis fuzz suite with 40 times the cases of the test run, randomised: the
+# figures of build/fuzz/summary.json that the README quotes (about 13 minutes).
+fuzz-cases: $(STAMP)
+	HYPOTHESIS_PROFILE=fuzz $(BIN)/python -m pytest -q tests/fuzz
 
 # The paper's evaluation (README, "Reproducing the paper"): 100 learning scenarios of
 # 100 demonstrations on the motor benchmark, 100 of 60 (all its demonstrations, in

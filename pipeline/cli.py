@@ -74,10 +74,15 @@ def _handle_errors(command: Callable[P, R]) -> Callable[P, R]:
             if _State.debug:
                 stderr.print_exception()
             else:
-                stderr.print(f"[bold red]error:[/] {escape(str(err))}", soft_wrap=True)
+                stderr.print(f"[bold red]error:[/] {escape(_one_line(str(err)))}", soft_wrap=True)
             raise typer.Exit(err.exit_code) from None
 
     return wrapper
+
+
+def _one_line(text: str) -> str:
+    """Join the lines of a message: a library's reason (a YAML error) may span several."""
+    return " ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
 def _say(text: str) -> None:

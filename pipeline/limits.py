@@ -20,9 +20,11 @@ __all__ = [
     "MAX_EVALUATE_SCENARIOS",
     "MAX_FILE_BYTES",
     "MAX_MESSAGE_BYTES",
+    "MAX_MODEL_SECONDS",
     "MAX_OBSERVATIONS",
     "MAX_PLAN_ACTIONS",
     "MAX_SAMPLES_PER_PAIR",
+    "MAX_SPEC_SECONDS",
     "MAX_SYNTH_DEMOS",
     "MAX_TOTAL_SAMPLES",
 ]
@@ -56,3 +58,14 @@ MAX_SYNTH_DEMOS: Final = 1_000_000
 
 MAX_EVALUATE_SCENARIOS: Final = 100_000
 """Learning scenarios of one evaluation."""
+
+MAX_MODEL_SECONDS: Final = 2**64 / 1e9
+"""Largest time (s) in ``apkm.json`` or ``constraints.json`` (a keypoint difference,
+duration, mean or std): keypoints are int64 nanoseconds, so their differences span at
+most 2^64 ns (1.8e10 s). A larger number is corruption, and would overflow the
+planner's sums."""
+
+MAX_SPEC_SECONDS: Final = 1e6
+"""Largest time (s) a task spec may give (a mean, std, gap or noise): eleven days.
+The planner's LPs set such times against the label noise and the frame grid; at 1e18 s
+HiGHS cannot tell them apart and fails."""

@@ -9,6 +9,7 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.io.jsonartefact import plain, read_json_artefact, write_json_artefact
+from pipeline.limits import MAX_MODEL_SECONDS
 from pipeline.model.allen import KEYPOINTS
 from pipeline.model.apkm import APKM, NS_DECIMALS, DurationStats, PairModel
 from pipeline.model.mixture import Mixture
@@ -16,6 +17,7 @@ from pipeline.model.mixture import Mixture
 __all__ = [
     "APKM_CONTRACT",
     "InputRef",
+    "check_seconds",
     "duration_document",
     "read_apkm",
     "read_durations",
@@ -54,8 +56,29 @@ def duration_document(d: DurationStats) -> dict[str, Any]:
     return doc
 
 
-def read_durations(doc: dict[str, Any]) -> dict[str, DurationStats]:
-    """The statistics of a (schema-checked) ``durations`` object."""
+def check_seconds(path: Path, where: str, values: Any) -> None:  # noqa: ANN401 - numbers or arrays
+    """Raise unless every number of ``values`` (seconds) lies within +-:data:`MAX_MODEL_SECONDS`.
+
+    Raises:
+        InputError: One does not; the record is ``where``.
+    """
+    largest = float(np.max(np.abs(np.asarray(values, dtype=np.float64)), initial=0.0))
+    if largest > MAX_MODEL_SECONDS:
+        msg = f"{largest:g} s is beyond any time of a keypoint table ({MAX_MODEL_SECONDS:.3g} s)"
+        raise InputError(path, msg, where)
+
+
+def read_durations(doc: dict[str, Any], path: Path) -> dict[str, DurationStats]:
+    """The statistics of a (schema-checked) ``durations`` object of the file ``path``.
+
+    Raises:
+        InputError: A time is beyond :data:`MAX_MODEL_SECONDS`, or ``min`` exceeds ``max``.
+    """
+    for action, d in doc.items():
+        check_seconds(path, f"durations/{action}", [d[k] for k in ("mean", "std", "min", "max")])
+        if d["min"] > d["max"]:  # the planner would report it as an infeasible request
+            msg = f"least duration {d['min']} s exceeds the greatest, {d['max']} s"
+            raise InputError(path, msg, f"durations/{action}")
     return {a: DurationStats(**d) for a, d in doc.items()}
 
 
@@ -115,9 +138,13 @@ def read_apkm(path: Path) -> tuple[APKM, InputRef]:
                 path, f"pair ({a1!r}, {a2!r}) is not two known actions, a1 < a2", where
             )
         samples = {k: np.asarray(item["samples"][k], dtype=np.float64) for k in KEYPOINTS}
+        for k in KEYPOINTS:
+            check_seconds(path, f"{where}/samples/{k}", samples[k])
+            gmm = item["gmms"][k]
+            check_seconds(path, f"{where}/gmms/{k}", [*gmm["means"], *gmm["stds"]])
         if len({len(v) for v in samples.values()}) != 1:
             raise InputError(path, "the four sample sets differ in length", where)
         mixtures = {k: _mixture(item["gmms"][k], path, f"{where}/gmms/{k}") for k in KEYPOINTS}
         pairs[(a1, a2)] = PairModel(a1, a2, samples, mixtures)
-    durations = read_durations(doc["durations"])
+    durations = read_durations(doc["durations"], path)
     return APKM(actions, pairs, durations, doc["parameters"]), doc["input"]

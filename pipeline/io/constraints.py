@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from pipeline.errors import InputError
-from pipeline.io.apkm import duration_document, read_durations
+from pipeline.io.apkm import check_seconds, duration_document, read_durations
 from pipeline.io.jsonartefact import plain, read_json_artefact, write_json_artefact
 from pipeline.model.allen import RELATIONS
 from pipeline.model.constraints import SSTTC, STTC, Dropped, PairDegrees, TaskConstraints
@@ -79,6 +79,12 @@ def read_constraints(path: Path) -> TaskConstraints:
             for name in (item["a1"], item["a2"]):
                 if name not in actions:
                     raise InputError(path, f"unknown action {name!r}", f"{key}/{i}")
+            # Inference relates distinct actions only; a planner fed "a before a" would
+            # report a conflict that is the file's fault, without naming the file.
+            if item["a1"] == item["a2"]:
+                raise InputError(path, f"relates {item['a1']!r} to itself", f"{key}/{i}")
+    for i, item in enumerate(doc["ssttcs"]):
+        check_seconds(path, f"ssttcs/{i}", [item["mean"], item["std"]])
     subtasks = tuple(tuple(s) for s in doc["subtasks"])
     for i, (a, b) in enumerate(doc["subtask_precedences"]):
         if max(a, b) >= len(subtasks):
@@ -106,6 +112,6 @@ def read_constraints(path: Path) -> TaskConstraints:
             )
             for s in doc["ssttcs"]
         ),
-        durations=read_durations(doc["durations"]),
+        durations=read_durations(doc["durations"], path),
         parameters=doc["parameters"],
     )

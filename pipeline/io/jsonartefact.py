@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import math
+import sys
+from collections.abc import Iterable
 from dataclasses import asdict, is_dataclass
 from functools import cache
 from pathlib import Path
@@ -24,10 +26,11 @@ from pipeline.io.atomic import atomic_output
 from pipeline.io.contracts import load_json_contract
 from pipeline.io.files import read_whole
 
-__all__ = ["plain", "read_json_artefact", "write_json_artefact"]
+__all__ = ["non_finite_key", "plain", "read_json_artefact", "write_json_artefact"]
 
 
 _BULK: Final = 16  # numeric lists longer than this are validated by representatives
+_FLOAT_MAX: Final = sys.float_info.max
 
 
 @cache
@@ -55,7 +58,8 @@ def _skeleton(value: Any) -> Any:  # noqa: ANN401 - any JSON value
             kept: list[Any] = []
             for kind in sorted(kinds, key=lambda k: k.__name__):
                 items = [v for v in value if type(v) is kind]
-                finite = [v for v in items if math.isfinite(v)]
+                # Every int is finite; math.isfinite(int) overflows beyond 1e308.
+                finite = items if kind is int else [v for v in items if math.isfinite(v)]
                 kept += [min(finite), max(finite)] if finite else []
                 kept += [v for v in items if not math.isfinite(v)][:1]
             # Still longer than _BULK, so that a maxItems of at most _BULK still fails.
@@ -64,8 +68,42 @@ def _skeleton(value: Any) -> Any:  # noqa: ANN401 - any JSON value
 
 
 def _first_error(doc: dict[str, Any], contract: str) -> ValidationError | None:
-    error: ValidationError | None = best_match(_validator(contract).iter_errors(_skeleton(doc)))
+    return _schema_error(_skeleton(doc), contract)
+
+
+def _schema_error(skeleton: Any, contract: str) -> ValidationError | None:  # noqa: ANN401 - any JSON value
+    error: ValidationError | None = best_match(_validator(contract).iter_errors(skeleton))
     return error
+
+
+def non_finite_key(value: Any, where: str = "") -> str | None:  # noqa: ANN401 - any JSON value
+    """The key of the first number in ``value`` that no float holds finitely, else None.
+
+    Python's json reads NaN, Infinity and 1e999 (as inf), which RFC 8259 has not, TOML
+    has nan and inf, and JSON Schema's ``minimum`` lets NaN through; an int beyond
+    1.8e308 overflows a float. Artefacts are checked on their skeleton
+    (:func:`_skeleton` keeps every list's extremes and non-finite items), so the key
+    names at most the list that holds such a number.
+
+    >>> non_finite_key({"a": [1.0, {"b": float("nan")}]})
+    'a/1/b'
+    >>> non_finite_key({"a": 10**400}), non_finite_key({"a": [0.5]}) is None
+    ('a', True)
+    """
+    if isinstance(value, dict):
+        items: Iterable[tuple[Any, Any]] = value.items()
+    elif isinstance(value, list):
+        items = enumerate(value)
+    elif isinstance(value, float):
+        return None if math.isfinite(value) else where
+    elif isinstance(value, int) and not isinstance(value, bool):
+        return None if abs(value) <= _FLOAT_MAX else where
+    else:
+        return None
+    for key, item in items:
+        if (found := non_finite_key(item, f"{where}/{key}" if where else str(key))) is not None:
+            return found
+    return None
 
 
 def read_json_artefact(path: Path, contract: str, tag: str) -> dict[str, Any]:
@@ -78,7 +116,9 @@ def read_json_artefact(path: Path, contract: str, tag: str) -> dict[str, Any]:
     data = read_whole(path)
     try:
         doc: Any = json.loads(data)
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+    # ValueError: also an integer of more than 4300 digits (Python's limit), which is no
+    # JSONDecodeError.
+    except ValueError as err:
         kind = tag.split("/", 1)[0]
         raise InputError(path, f"not a JSON file ({kind}.json expected): {err}") from err
     found = doc.get("schema") if isinstance(doc, dict) else None
@@ -86,7 +126,11 @@ def read_json_artefact(path: Path, contract: str, tag: str) -> dict[str, Any]:
         kind = tag.split("/", maxsplit=1)[0]
         msg = f"not a {kind} file of version {tag} (its schema tag is {found!r})"
         raise InputError(path, msg, "schema")
-    error = _first_error(doc, contract)
+    skeleton = _skeleton(doc)
+    if (bad := non_finite_key(skeleton)) is not None:
+        msg = "holds a number that is NaN, infinite or beyond the float range"
+        raise InputError(path, msg, bad or "top level")
+    error = _schema_error(skeleton, contract)
     if error is not None:
         where = "/".join(str(p) for p in error.absolute_path) or "top level"
         raise InputError(path, f"does not match {contract}: {error.message}", where)

@@ -77,12 +77,26 @@ def _sort_key(seg: Segment) -> tuple[str, str, int, int, str, str]:
     return (seg.demo_id, seg.hand, seg.start_ns, seg.end_ns, seg.action, seg.source)
 
 
+def _encodable(text: str) -> bool:
+    """Whether ``text`` can be written as UTF-8."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
 def _record_violation(seg: Segment) -> str | None:
     """Return why one segment breaks a per-record rule, or ``None``."""
     if seg.hand not in HANDS:
         return f"unknown hand {seg.hand!r}; expected 'left' or 'right'"
     if not seg.verb:
         return "empty verb"
+    for name, text in (("demo id", seg.demo_id), ("verb", seg.verb), ("object", seg.object)):
+        # JSON escapes such as "\udcff" decode to lone surrogates, which no UTF-8 file
+        # (nor Parquet) can hold: writing the table would fail far from the record.
+        if not _encodable(text):
+            return f"{name} {text!r} is not valid Unicode (a lone surrogate)"
     for name, value in (("start", seg.start_ns), ("end", seg.end_ns)):
         if not -INT64_MAX - 1 <= value <= INT64_MAX:
             return f"{name} time {value} ns is out of the int64 range"

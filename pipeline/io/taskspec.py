@@ -12,6 +12,7 @@ from jsonschema.exceptions import best_match
 from pipeline.errors import InputError, SpecError
 from pipeline.io.contracts import load_json_contract
 from pipeline.io.files import read_whole
+from pipeline.io.jsonartefact import non_finite_key
 from pipeline.model.taskspec import TaskSpec, task_spec
 
 __all__ = ["TASK_SPEC_CONTRACT", "read_task_spec"]
@@ -38,6 +39,13 @@ def read_task_spec(path: Path) -> TaskSpec:
         raise InputError(path, f"cannot read: {err}") from err
     except tomllib.TOMLDecodeError as err:
         raise InputError(path, f"not TOML: {err}") from err
+    except ValueError as err:  # an integer of more than 4300 digits (Python's limit)
+        raise InputError(path, f"not TOML: {err}") from err
+    # TOML has nan and inf, and the schema's minimum lets nan through; no spec value
+    # means anything non-finite, and the planner cannot sample it.
+    if (bad := non_finite_key(data)) is not None:
+        msg = "holds a number that is NaN, infinite or beyond the float range"
+        raise InputError(path, msg, bad or "top level")
     error = best_match(_validator().iter_errors(data))
     if error is not None:
         where = "/".join(str(p) for p in error.absolute_path) or "top level"

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Final, Literal, cast
 
 from pipeline.errors import SpecError
+from pipeline.limits import MAX_SPEC_SECONDS
 from pipeline.model.actions import action_id
 from pipeline.model.allen import Keypoints, Relation, necessary_conditions, point_conditions
 
@@ -140,8 +141,16 @@ class TaskSpec:
         return {a.id: mode.hands.get(a.id, a.hand) for a in self.actions}
 
 
-def _distribution(data: Mapping[str, Any]) -> Distribution:
-    return Distribution(float(data["mean"]), float(data["std"]))
+def _seconds(value: Any, where: str) -> float:  # noqa: ANN401 - a schema-checked number
+    seconds = float(value)
+    if abs(seconds) > MAX_SPEC_SECONDS:
+        msg = f"{where}: {seconds:g} s is beyond the {MAX_SPEC_SECONDS:g} s a spec may give"
+        raise SpecError(msg)
+    return seconds
+
+
+def _distribution(data: Mapping[str, Any], where: str) -> Distribution:
+    return Distribution(_seconds(data["mean"], where), _seconds(data["std"], where))
 
 
 def _constraint(data: Mapping[str, Any], actions: set[str], where: str) -> ConstraintSpec:
@@ -149,7 +158,10 @@ def _constraint(data: Mapping[str, Any], actions: set[str], where: str) -> Const
         a1=data["a1"],
         relation=data["relation"],
         a2=data["a2"],
-        offsets={OFFSET_KEYS[k]: _distribution(v) for k, v in data.get("offsets", {}).items()},
+        offsets={
+            OFFSET_KEYS[k]: _distribution(v, f"{where}: gap {k!r}")
+            for k, v in data.get("offsets", {}).items()
+        },
     )
     for name in (constraint.a1, constraint.a2):
         if name not in actions:
@@ -182,12 +194,12 @@ def _offset_name(key: Keypoints) -> str:
 
 def _actions(data: Mapping[str, Any]) -> tuple[ActionSpec, ...]:
     actions = []
-    for item in data["actions"]:
+    for i, item in enumerate(data["actions"]):
         spec = ActionSpec(
             verb=item["verb"],
             object=item.get("object", ""),
             hand=item["hand"],
-            duration=_distribution(item["duration"]),
+            duration=_distribution(item["duration"], f"actions/{i}/duration"),
             subtask=item["subtask"],
         )
         if spec.duration.mean <= 0:
@@ -245,8 +257,8 @@ def task_spec(data: Mapping[str, Any]) -> TaskSpec:
     """Build a :class:`TaskSpec` from schema-valid plain data.
 
     Raises:
-        SpecError: A name refers to nothing, a duration or gap is not positive, or an
-            action id or subtask is given twice.
+        SpecError: A name refers to nothing, a duration or gap is not positive, a time
+            exceeds :data:`MAX_SPEC_SECONDS`, or an action id or subtask is given twice.
     """
     actions = _actions(data)
     subtasks = _subtasks(data, actions)
@@ -261,11 +273,13 @@ def task_spec(data: Mapping[str, Any]) -> TaskSpec:
         name=data["name"],
         description=data.get("description", ""),
         demos=int(data.get("demos", 20)),
-        min_gap=float(data.get("min_gap", 0.25)),
-        min_duration=float(data.get("min_duration", 0.4)),
-        idle=_distribution(data.get("idle", {"mean": 0.3, "std": 0.15})),
-        subtask_gap=_distribution(data.get("subtask_gap", {"mean": 0.5, "std": 0.2})),
-        jitter=float(noise.get("jitter", 0.015)),
+        min_gap=_seconds(data.get("min_gap", 0.25), "min_gap"),
+        min_duration=_seconds(data.get("min_duration", 0.4), "min_duration"),
+        idle=_distribution(data.get("idle", {"mean": 0.3, "std": 0.15}), "idle"),
+        subtask_gap=_distribution(
+            data.get("subtask_gap", {"mean": 0.5, "std": 0.2}), "subtask_gap"
+        ),
+        jitter=_seconds(noise.get("jitter", 0.015), "noise/jitter"),
         fps=float(noise.get("fps", 30.0)),
         actions=actions,
         subtasks=subtasks,

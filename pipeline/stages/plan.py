@@ -14,7 +14,7 @@ from typing import Final
 import pandas as pd
 from matplotlib.figure import Figure
 
-from pipeline.errors import UsageError
+from pipeline.errors import InfeasibleError, UsageError
 from pipeline.io.atomic import atomic_output
 from pipeline.io.constraints import read_constraints
 from pipeline.io.digest import sha256_of
@@ -205,7 +205,11 @@ def plan(
         msg = f"--origin must be >= 0 s since the epoch, got {options.origin}"
         raise UsageError(msg)
     model = read_constraints(constraints)
-    result = plan_model(model, options)
+    try:
+        result = plan_model(model, options)
+    except InfeasibleError as err:  # the file whose constraints conflict, then which
+        msg = f"{constraints}: {err}"
+        raise InfeasibleError(msg, err.conflicts) from None
     source = {"path": str(constraints), "sha256": sha256_of(constraints)}
     image = None
     if picture is not None:

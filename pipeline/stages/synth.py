@@ -125,6 +125,46 @@ def _writer(
     return table[fmt]
 
 
+# The times (s since the epoch) each format's clock carries: ROS 2 times and the JSON form
+# of a segment have signed 32-bit seconds, ROS 1 times unsigned ones; CSV and KIT labels
+# reach as far as the keypoint table's int64 nanoseconds.
+_INT64_S: Final = (2**63 - 1) // NS_PER_S
+_CLOCK: Final[dict[RecordingFormat, tuple[int, int]]] = {
+    "mcap": (-(2**31), 2**31 - 1),
+    "mcap-json": (-(2**31), 2**31 - 1),
+    "ros2": (-(2**31), 2**31 - 1),
+    "ros2-mcap": (-(2**31), 2**31 - 1),
+    "ros1": (0, 2**32 - 1),
+    "csv": (-_INT64_S, _INT64_S),
+    "bimacs": (-_INT64_S, _INT64_S),
+}
+
+
+def _check_clock(demos: Sequence[Demonstration], fmt: RecordingFormat, spec_path: Path) -> None:
+    """Refuse demonstrations whose times the format cannot carry (huge durations).
+
+    The writers would fail deep inside their libraries (a struct.error) otherwise.
+
+    Raises:
+        InputError: A time lies outside the format's clock.
+    """
+    first, last = _CLOCK[fmt]
+    starts, ends = [], []  # ns, one of each per demonstration
+    for i, demo in enumerate(demos):
+        # KIT labels count from the start of each video, the others from the epoch.
+        base = 0 if fmt == "bimacs" else (EPOCH_S + DEMO_SPACING_S * i) * NS_PER_S
+        starts += [base + min((o.start_ns for o in demo.observations), default=0)]
+        ends += [base + max((o.end_ns for o in demo.observations), default=0)]
+    earliest, latest = min(starts) // NS_PER_S, max(ends) // NS_PER_S
+    if earliest < first or latest > last:
+        msg = (
+            f"its demonstrations span {earliest} .. {latest} s since the epoch, beyond the "
+            f"clock of {fmt} recordings ({first} .. {last} s): shorten the durations or "
+            "write fewer demonstrations"
+        )
+        raise InputError(spec_path, msg)
+
+
 def synth(
     spec_path: Path | str,
     output: Path | str,
@@ -154,7 +194,7 @@ def synth(
         msg = f"synth writes at most {MAX_SYNTH_DEMOS} demonstrations, got {demos}"
         raise UsageError(msg)
     if options.format == "bimacs" and not float(spec.fps).is_integer():
-        msg = f"KIT labels need a whole frame rate; the spec has {spec.fps} fps"
+        msg = f"KIT labels need a whole frame rate; the spec has {spec.fps} fps ({spec_path})"
         raise UsageError(msg)
     try:
         executions = enumerate_executions(spec)
@@ -167,6 +207,7 @@ def synth(
     except (InfeasibleError, SpecError) as err:
         raise InputError(spec_path, str(err)) from err
     demonstrations = sample_demonstrations(spec, demos, options.seed, executions)
+    _check_clock(demonstrations, options.format, spec_path)
     recordings = output / options.format
     write = _writer(options.format, options.topic, spec.fps)
     with progress_bar() as progress, atomic_directory(recordings) as tmp:

@@ -133,6 +133,7 @@ def test_durations_that_cannot_fit_name_the_conflict_and_write_nothing(
     out.write_bytes(PREVIOUS)
     args = ("--actions", "hold cup,pour milk", "--duration", "pour milk=5.5", "--mcap", mcap)
     line = error_line(cli("plan", pouring, "-o", out, *args))
+    assert line.startswith(f"error: {pouring}: no plan: constraints conflict: ")
     assert "hold cup contains pour milk" in line
     assert "duration of pour milk in [5.500, 5.500] s (requested)" in line
     assert "duration of hold cup in [" in line

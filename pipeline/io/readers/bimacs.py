@@ -47,7 +47,9 @@ class BimacsReader:
         path = recording.path
         try:
             doc: Any = json.loads(read_whole(path))
-        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        # ValueError: also an integer of more than 4300 digits (Python's limit), which
+        # is no JSONDecodeError.
+        except ValueError as err:
             raise InputError(path, f"not JSON: {err}") from err
         if not isinstance(doc, dict) or not set(BIMACS_HANDS) <= doc.keys():
             msg = "not a KIT Bimanual Actions label file: expected keys left_hand, right_hand"
