@@ -19,6 +19,7 @@ __all__ = [
     "MAX_ACTIONS",
     "MAX_EVALUATE_SCENARIOS",
     "MAX_FILE_BYTES",
+    "MAX_FPS",
     "MAX_MESSAGE_BYTES",
     "MAX_MODEL_SECONDS",
     "MAX_OBSERVATIONS",
@@ -69,3 +70,7 @@ MAX_SPEC_SECONDS: Final = 1e6
 """Largest time (s) a task spec may give (a mean, std, gap or noise): eleven days.
 The planner's LPs set such times against the label noise and the frame grid; at 1e18 s
 HiGHS cannot tell them apart and fails."""
+
+MAX_FPS: Final = 1e9
+"""Largest frame rate (KIT labels, task specs): one frame per nanosecond, the
+resolution of every time in the pipeline."""

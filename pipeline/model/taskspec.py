@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Final, Literal, cast
 
 from pipeline.errors import SpecError
-from pipeline.limits import MAX_SPEC_SECONDS
+from pipeline.limits import MAX_FPS, MAX_SPEC_SECONDS
 from pipeline.model.actions import action_id
 from pipeline.model.allen import Keypoints, Relation, necessary_conditions, point_conditions
 
@@ -149,6 +149,14 @@ def _seconds(value: Any, where: str) -> float:  # noqa: ANN401 - a schema-checke
     return seconds
 
 
+def _fps(value: Any) -> float:  # noqa: ANN401 - a schema-checked number
+    fps = float(value)
+    if not 0 < fps <= MAX_FPS:
+        msg = f"noise/fps: {fps:g} frames per second is not in (0, {MAX_FPS:g}]"
+        raise SpecError(msg)
+    return fps
+
+
 def _distribution(data: Mapping[str, Any], where: str) -> Distribution:
     return Distribution(_seconds(data["mean"], where), _seconds(data["std"], where))
 
@@ -280,7 +288,7 @@ def task_spec(data: Mapping[str, Any]) -> TaskSpec:
             data.get("subtask_gap", {"mean": 0.5, "std": 0.2}), "subtask_gap"
         ),
         jitter=_seconds(noise.get("jitter", 0.015), "noise/jitter"),
-        fps=float(noise.get("fps", 30.0)),
+        fps=_fps(noise.get("fps", 30.0)),
         actions=actions,
         subtasks=subtasks,
         constraints=tuple(

@@ -13,7 +13,6 @@ recordings with it).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -27,7 +26,7 @@ from pipeline.io.messages import DEFAULT_TOPIC
 from pipeline.io.readers import ReadOptions, discover, reader_for
 from pipeline.io.records import Rejected, Segment, Truncated
 from pipeline.io.rejected import rejected_path, write_rejected
-from pipeline.limits import MAX_OBSERVATIONS
+from pipeline.limits import MAX_FPS, MAX_OBSERVATIONS
 from pipeline.stages.progress import progress_bar
 
 __all__ = ["ExtractOptions", "ExtractResult", "Extracted", "extract", "read_recordings"]
@@ -103,8 +102,8 @@ def read_recordings(
         UsageError: An option is out of range.
     """
     options = options or ExtractOptions()
-    if not 0 < options.fps < math.inf:  # also false for nan
-        msg = f"--fps must be positive and finite, got {options.fps}"
+    if not 0 < options.fps <= MAX_FPS:  # also false for nan
+        msg = f"--fps must be positive and at most {MAX_FPS:g}, got {options.fps}"
         raise UsageError(msg)
     recordings = discover([Path(s) for s in sources])
     read_options = ReadOptions(topic=options.topic, fps=options.fps)

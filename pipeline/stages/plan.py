@@ -14,7 +14,7 @@ from typing import Final
 import pandas as pd
 from matplotlib.figure import Figure
 
-from pipeline.errors import InfeasibleError, UsageError
+from pipeline.errors import InfeasibleError, InputError, UsageError
 from pipeline.io.atomic import atomic_output
 from pipeline.io.constraints import read_constraints
 from pipeline.io.digest import sha256_of
@@ -205,6 +205,12 @@ def plan(
         msg = f"--origin must be >= 0 s since the epoch, got {options.origin}"
         raise UsageError(msg)
     model = read_constraints(constraints)
+    chosen = options.actions if options.actions is not None else model.actions
+    if missing := sorted(
+        a for a in set(chosen) if a in model.actions and a not in model.durations
+    ):
+        msg = f"no duration statistics of {missing[0]!r}, which the plan needs"
+        raise InputError(constraints, msg, "durations")
     try:
         result = plan_model(model, options)
     except InfeasibleError as err:  # the file whose constraints conflict, then which

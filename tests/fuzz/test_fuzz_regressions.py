@@ -105,6 +105,7 @@ def test_infer_rejects_an_integer_of_5000_digits(cli: Cli, tmp_path: Path) -> No
         ("sttcs/0/a2", "{a1}", "sttcs/0: relates {a1!r} to itself"),
         ("ssttcs/0/mean", 1e308, "ssttcs/0: 1e+308 s is beyond any time"),
         ("durations/hold cup/min", 1e9, "durations/hold cup: least duration 1000000000.0 s"),
+        ("parameters/epsilon", 1e308, "parameters/epsilon: does not match"),
     ],
 )
 def test_plan_rejects_a_model_no_inference_makes(
@@ -126,6 +127,7 @@ def test_plan_rejects_a_model_no_inference_makes(
     "case",
     [
         ("jitter = 0.01", "jitter = nan", (), "noise/jitter: holds a number that is NaN"),
+        ("fps = 30", "fps = 1e308", (), "noise/fps: 1e+308 frames per second is not in"),
         ("demos = 3", f"demos = {HUGE_INT.decode()}", (), "not TOML: Exceeds the limit"),
         (
             "demos = 3",
@@ -144,6 +146,21 @@ def test_synth_rejects_a_spec_it_cannot_sample_or_write(
     line = error_line(cli("synth", spec, "-o", tmp_path / "out", "--demos", "1", *args))
     assert line.startswith(f"error: {spec}: {message}")
     assert not (tmp_path / "out").exists()
+
+
+def test_plan_names_the_file_whose_model_lacks_a_duration(
+    cli: Cli, tmp_path: Path, artefacts: tuple[Any, Any]
+) -> None:
+    doc = json.loads(json.dumps(artefacts[1]))
+    action = min(doc["durations"])
+    del doc["durations"][action]
+    constraints = tmp_path / "constraints.json"
+    constraints.write_text(json.dumps(doc))
+    line = error_line(cli("plan", constraints, "-o", tmp_path / "plan.json"))
+    assert line == (
+        f"error: {constraints}: durations: no duration statistics of {action!r}, "
+        "which the plan needs"
+    )
 
 
 def test_kit_labels_need_a_whole_frame_rate_names_the_spec(cli: Cli, tmp_path: Path) -> None:
