@@ -3,7 +3,7 @@
 Run from the repository's root once the keypoint tables exist (``make bench`` builds
 them first)::
 
-    make bench                 # the whole benchmark: 15-20 minutes on 2 busy cores
+    make bench                 # the whole benchmark: 10-20 minutes on 2 cores
     BENCH_QUICK=1 make bench   # shrunk to iterate on (20 steps, 3 corpus draws): 2 minutes
     BENCH_FULL=1 make bench    # (b)'s scikit-learn reference at every step: 30 minutes more
 

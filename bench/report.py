@@ -243,8 +243,8 @@ def _d(figures: Figures) -> list[str]:
     return [
         (
             f"(d) peak memory (ru_maxrss): this process {d['self_kib'] / 1024:.0f} MiB; "
-            f"children {d['children_kib'] / 1024:.0f} MiB, which is this process's size when "
-            "it spawned them (Linux carries it over exec)"
+            f"its largest child {d['children_kib'] / 1024:.0f} MiB (the stages of (e) "
+            "list their own)"
         ),
         (
             "    the scikit-learn workers of (c) themselves (VmHWM): "
