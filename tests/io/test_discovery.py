@@ -451,3 +451,23 @@ def test_empty_demo_id_is_kept_apart_from_given_ones_in_the_same_recording(
     run_extract([path], tmp_path / "k.parquet")
 
     assert demo_ids(tmp_path / "k.parquet") == ["mixed", "named"]
+
+
+@pytest.mark.parametrize(
+    ("name", "write"),
+    [("DEMO_01.BAG", writers.write_ros1_bag), ("DEMO_01.MCAP", writers.write_mcap_ros2)],
+)
+def test_a_recording_with_an_upper_case_suffix_is_read_as_its_content_says(
+    tmp_path: Path, demos: list[Observation], name: str, write: Callable[..., None]
+) -> None:
+    # rosbags picks its reader by the lower-case suffix; the reader opens such a file
+    # through a link, and everything it reports names the file itself.
+    recording = tmp_path / name
+    one = [o for o in demos if o.demo_id == "demo_01"]
+    write(recording, one)
+    assert discover([tmp_path])[0].path == recording
+    result = extract([tmp_path], tmp_path / "k.parquet", show_progress=False)
+    table = read_keypoints(tmp_path / "k.parquet")
+    assert len(table) == len(one)
+    assert all(source.startswith(f"{recording}:{DEFAULT_TOPIC}@") for source in table["source"])
+    assert result.output == tmp_path / "k.parquet"

@@ -8,6 +8,8 @@ fallback for recordings that carry none.
 
 from __future__ import annotations
 
+import contextlib
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Final
@@ -50,11 +52,16 @@ class RosReader:
 
     def read(self, recording: Recording, options: ReadOptions) -> Iterator[Record]:
         """Yield the segments on ``options.topic``, in log-time order."""
+        with contextlib.ExitStack() as stack:
+            yield from self._read(recording, _as_rosbags_names(recording.path, stack), options)
+
+    def _read(self, recording: Recording, opened: Path, options: ReadOptions) -> Iterator[Record]:
+        """Read ``opened`` (the recording or a link to it); records name the recording."""
         path = recording.path
-        is_ros1 = path.suffix == ".bag"
+        is_ros1 = opened.suffix == ".bag"
         fallback = ros1_typestore() if is_ros1 else ros2_typestore()
         with library_errors(path):
-            reader = AnyReader([path], default_typestore=fallback)
+            reader = AnyReader([opened], default_typestore=fallback)
             reader.open()
         try:
             connections = [c for c in reader.connections if c.topic == options.topic]
@@ -88,6 +95,21 @@ class RosReader:
         finally:
             with library_errors(path):
                 reader.close()
+
+
+def _as_rosbags_names(path: Path, stack: contextlib.ExitStack) -> Path:
+    """``path``, or a link to it whose suffix is in lower case (``.BAG`` -> ``.bag``).
+
+    rosbags picks its reader by the suffix, in lower case only; the content already
+    told this reader what the file is, so a link with that suffix, in a folder of its
+    own that ``stack`` removes, opens it without copying it.
+    """
+    if path.is_dir() or path.suffix == path.suffix.lower():
+        return path
+    folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="ttm-pipe-")))
+    link = folder / f"{path.stem}{path.suffix.lower()}"
+    link.symlink_to(path.resolve())
+    return link
 
 
 def segment_of(msg: Any, msgtype: str, recording: Recording, record: str) -> Record:  # noqa: ANN401 - rosbags builds message classes at run time
