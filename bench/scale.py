@@ -18,6 +18,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any, Final
@@ -41,12 +42,15 @@ def _ttm() -> list[str]:
 def _run(*args: str | Path | int) -> dict[str, Any]:
     """Run one ttm-pipe command; its wall time (s) and peak memory (KiB)."""
     began = time.perf_counter()
-    with subprocess.Popen(  # noqa: S603 - our own command line
-        [*_ttm(), *map(str, args)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
-    ) as process:
-        _, status, usage = os.wait4(process.pid, 0)
-        stderr = process.stderr.read().decode() if process.stderr else ""
-        process.returncode = os.waitstatus_to_exitcode(status)
+    # stderr to a file, not a pipe: os.wait4 reads nothing while it waits, and a stage
+    # that wrote more than a pipe's buffer would block forever.
+    with tempfile.TemporaryFile() as log:
+        command = [*_ttm(), *map(str, args)]
+        with subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=log) as process:  # noqa: S603 - our own command line
+            _, status, usage = os.wait4(process.pid, 0)
+            process.returncode = os.waitstatus_to_exitcode(status)
+        log.seek(0)
+        stderr = log.read().decode(errors="replace")
     if process.returncode != 0:
         msg = f"ttm-pipe {' '.join(map(str, args))} failed ({process.returncode}): {stderr}"
         raise RuntimeError(msg)
