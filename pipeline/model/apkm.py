@@ -291,11 +291,14 @@ def fit_apkm(  # noqa: PLR0913 - the four parallel columns of the observations
     actions = np.asarray(action)
     length = np.asarray(end, dtype=np.float64) - np.asarray(start, dtype=np.float64)
     starts = np.asarray(start, dtype=np.float64)
-    hands = np.asarray(hand if hand is not None else [""] * len(actions))
+    hands = np.asarray(hand) if hand is not None else None
     for a in sorted(set(action)):
         mine = actions == a
         d = length[mine]
-        names, counts = np.unique(hands[mine], return_counts=True)
+        counts: dict[str, int] = {}
+        if hands is not None:
+            names, n = np.unique(hands[mine], return_counts=True)
+            counts = {str(h): int(c) for h, c in zip(names, n, strict=True)}
         durations[a] = DurationStats(
             int(d.size),
             float(d.mean()),
@@ -303,9 +306,7 @@ def fit_apkm(  # noqa: PLR0913 - the four parallel columns of the observations
             float(d.min()),
             float(d.max()),
             start=float(starts[mine].mean()),
-            hands={str(h): int(c) for h, c in zip(names, counts, strict=True)}
-            if hand is not None
-            else {},
+            hands=counts,
         )
     return APKM(tuple(sorted(set(action))), pairs, durations, {"mixture": config})
 
