@@ -462,24 +462,26 @@ def _targets(
     lp: list[Target] = []
     described: list[PlanTarget] = []
 
-    def want(i: int, j: int, mean: float, std: float, what: PlanTarget) -> None:
-        weight = 1.0 / max(std, config.min_std) ** 2
-        lp.append((i, j, mean, weight))
-        described.append(
-            PlanTarget(what.a1, what.a2, what.relation, what.keypoints, mean, std, weight, 0.0)
-        )
+    def want(i: int, j: int, target: PlanTarget) -> None:
+        lp.append((i, j, target.mean, target.weight))
+        described.append(target)
+
+    def weight(std: float) -> float:
+        return 1.0 / max(std, config.min_std) ** 2
 
     for a in selection:
-        stats = model.durations[a]
-        blank = PlanTarget(a, a, None, "duration", 0.0, 0.0, 0.0, 0.0)
-        want(index.start(a), index.end(a), stats.mean, stats.std, blank)
+        d = model.durations[a]
+        target = PlanTarget(a, a, None, "duration", d.mean, d.std, weight(d.std), 0.0)
+        want(index.start(a), index.end(a), target)
     chosen = set(selection)
     for s in model.ssttcs:
         if s.a1 in chosen and s.a2 in chosen:
             key = _BY_NAME[s.keypoints]
             x, y = index.keypoint(s.a1, key[0]), index.keypoint(s.a2, key[1])
-            blank = PlanTarget(s.a1, s.a2, s.relation, s.keypoints, 0.0, 0.0, 0.0, 0.0)
-            want(y, x, s.mean, s.std, blank)  # t_x - t_y = t_j - t_i with i = y, j = x
+            target = PlanTarget(
+                s.a1, s.a2, s.relation, s.keypoints, s.mean, s.std, weight(s.std), 0.0
+            )
+            want(y, x, target)  # t_x - t_y = t_j - t_i with i = y, j = x
     return lp, described
 
 
