@@ -119,7 +119,8 @@ def test_the_truth_is_sampled_from_500_demonstrations_by_default(cli: Cli, tmp_p
     result = cli("synth", POURING, "--demos", 1, "-o", tmp_path, "--format", "csv")
     assert result.exit_code == 0, result.output
     doc = json.loads((tmp_path / "truth.json").read_text(encoding="utf-8"))
-    assert doc["parameters"] == {"epsilon": 0.1, "threshold": 0.8, "samples": 500}
+    assert doc["parameters"]["samples"] == 500
+    assert doc["parameters"]["identifiable"] == 0.95
 
 
 @pytest.mark.usefixtures("small_truth")

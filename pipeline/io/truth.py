@@ -25,7 +25,13 @@ def truth_document(truth: Truth, source: dict[str, Any] | None = None) -> dict[s
             {"a1": c.a1, "relation": c.relation, "a2": c.a2, "kind": c.kind} for c in truth.sttcs
         ],
         "ambiguous": [
-            {"a1": a.a1, "relation": a.relation, "a2": a.a2, "frequency": a.frequency}
+            {
+                "a1": a.a1,
+                "relation": a.relation,
+                "a2": a.a2,
+                "frequency": a.frequency,
+                "kind": a.kind,
+            }
             for a in truth.ambiguous
         ],
         "subtasks": [
@@ -63,7 +69,8 @@ def read_truth(path: Path) -> Truth:
             TruthConstraint(c["a1"], c["relation"], c["a2"], c["kind"]) for c in doc["sttcs"]
         ),
         ambiguous=tuple(
-            Ambiguous(a["a1"], a["relation"], a["a2"], a["frequency"]) for a in doc["ambiguous"]
+            Ambiguous(a["a1"], a["relation"], a["a2"], a["frequency"], a.get("kind", "common"))
+            for a in doc["ambiguous"]
         ),
         subtasks=subtasks,
         subtask_names=tuple(s["name"] for s in doc["subtasks"]),

@@ -17,7 +17,8 @@ A demonstration draws a mode by weight and one of its executions uniformly, draw
 durations and gaps from the spec's distributions, and takes the timing that meets them
 best within the execution's network: a linear program (HiGHS) that minimises the
 weighted absolute deviations, so every hard constraint holds exactly. Label noise
-(keypoint jitter, then rounding to frames) comes last.
+comes last: the spec's annotation noise (:mod:`pipeline.model.annotation`), keypoint
+jitter, then rounding to frames.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from numpy.typing import NDArray
 from pipeline.errors import InfeasibleError, SpecError
 from pipeline.model.actions import HANDS, Hand, Observation
 from pipeline.model.allen import Keypoints, necessary_conditions, point_conditions
+from pipeline.model.annotation import annotate
 from pipeline.model.stn import Bound, TemporalNetwork, best_timing
 from pipeline.model.taskspec import ConstraintSpec, Distribution, ModeSpec, TaskSpec
 from pipeline.model.timebase import frame_to_ns
@@ -307,14 +309,21 @@ def _targets(
     return targets
 
 
-def _observe(
+def _observe(  # noqa: PLR0913 - the demonstration's two random streams, by keyword
     spec: TaskSpec,
     execution: Execution,
     times: NDArray[np.float64],
     rng: np.random.Generator,
     demo_id: str,
+    *,
+    annotator: np.random.Generator | None = None,
 ) -> list[Observation]:
-    """Label the actions with noise: jitter each boundary, then round it to a frame."""
+    """Label the actions: annotation noise, jitter each boundary, then round it to a frame.
+
+    ``annotator`` is the stream of the spec's annotation noise
+    (:func:`~pipeline.model.annotation.annotate`); without it the labels are the true
+    segments, moved only by the jitter.
+    """
     index = PointIndex(spec)
 
     def jitter() -> float:
@@ -324,13 +333,19 @@ def _observe(
 
     observations: list[Observation] = []
     for hand in HANDS:
+        segments = [
+            (a, float(times[index.start(a)]), float(times[index.end(a)]))
+            for a in execution.sequence(hand)
+        ]
+        if annotator is not None:
+            segments = annotate(segments, spec.annotation, annotator)
         # A boundary shared by two actions of a hand is one event: it gets one label.
         labels: dict[float, int] = {}
         previous_end = 0
-        for action in execution.sequence(hand):
+        for action, *bounds in segments:
             frames = []
-            for point in (index.start(action), index.end(action)):
-                key = round(float(times[point]), 9)
+            for t in bounds:
+                key = round(t, 9)
                 if key not in labels:
                     labels[key] = max(0, round((key + jitter()) * spec.fps))
                 frames.append(labels[key])
@@ -373,6 +388,7 @@ def sample_demonstrations(
     }
     networks: dict[int, TemporalNetwork] = {}
     width = max(3, len(str(n)))
+    noisy = spec.annotation.active
     demos = []
     for i in range(n):
         rng = np.random.default_rng([seed, stream, i])
@@ -383,6 +399,9 @@ def sample_demonstrations(
             networks[k] = execution_network(spec, executions[k])
         times, _ = best_timing(networks[k], _targets(spec, index, executions[k], rng))
         demo_id = f"demo_{i + 1:0{width}d}"
-        observations = _observe(spec, executions[k], times, rng, demo_id)
+        # The annotation noise draws from a stream of its own, so that a spec without it
+        # gives the same demonstrations as before it existed.
+        annotator = np.random.default_rng([seed, stream, i, 1]) if noisy else None
+        observations = _observe(spec, executions[k], times, rng, demo_id, annotator=annotator)
         demos.append(Demonstration(demo_id, mode.name, k, tuple(observations)))
     return tuple(demos)

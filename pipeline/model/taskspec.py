@@ -22,6 +22,7 @@ from pipeline.model.allen import Keypoints, Relation, necessary_conditions, poin
 __all__ = [
     "OFFSET_KEYS",
     "ActionSpec",
+    "AnnotationNoise",
     "ConstraintSpec",
     "Distribution",
     "HandSpec",
@@ -55,6 +56,54 @@ class Distribution:
         """
         lo = max(self.mean - 3 * self.std, floor)
         return round(lo, 12), round(max(self.mean + 3 * self.std, lo), 12)
+
+
+@dataclass(frozen=True, slots=True)
+class AnnotationNoise:
+    """How people who label video disagree with the true segment boundaries.
+
+    All of it is off by default; the spec's ``[noise]`` table sets it. Labels made by
+    stepping through video are off by a tenth of a second or more at every boundary
+    (``boundary``), one annotator may lag another by a steady amount (``offset``), and
+    segmentation itself varies: one segment labelled as two (``split``), a short one
+    folded into its neighbour (``merge``), one not labelled at all (``missed``).
+
+    Attributes:
+        boundary: Std (s) of the move of each cut between a hand's segments, truncated
+            at 3 std; a cut that ends one segment and starts the next moves once, for
+            both.
+        offset: Std (s) of a shift of all of one hand's labels in one demonstration,
+            truncated at 3 std.
+        split: Probability that a segment is labelled as two segments of its action,
+            cut at a uniform point of its middle half.
+        merge: Probability that a segment shorter than ``merge_below`` is absorbed by a
+            neighbour on its hand (which then covers it).
+        merge_below: Longest segment (s) that ``merge`` may absorb.
+        missed: Probability that a segment is not labelled at all.
+    """
+
+    boundary: float = 0.0
+    offset: float = 0.0
+    split: float = 0.0
+    merge: float = 0.0
+    merge_below: float = 0.5
+    missed: float = 0.0
+
+    @property
+    def active(self) -> bool:
+        """Whether any of it changes a label."""
+        return any((self.boundary, self.offset, self.split, self.merge, self.missed))
+
+    def as_dict(self) -> dict[str, float]:
+        """The parameters as plain data, as ``truth.json`` records them."""
+        return {
+            "boundary": self.boundary,
+            "offset": self.offset,
+            "split": self.split,
+            "merge": self.merge,
+            "merge_below": self.merge_below,
+            "missed": self.missed,
+        }
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,6 +166,7 @@ class TaskSpec:
     constraints: tuple[ConstraintSpec, ...]
     precedences: tuple[tuple[str, str], ...]
     modes: tuple[ModeSpec, ...]
+    annotation: AnnotationNoise = field(default_factory=AnnotationNoise)
 
     @property
     def duration_floor(self) -> float:
@@ -155,6 +205,26 @@ def _fps(value: Any) -> float:  # noqa: ANN401 - a schema-checked number
         msg = f"noise/fps: {fps:g} frames per second is not in (0, {MAX_FPS:g}]"
         raise SpecError(msg)
     return fps
+
+
+def _probability(value: Any, where: str) -> float:  # noqa: ANN401 - a schema-checked number
+    p = float(value)
+    if not 0.0 <= p < 1.0:  # also rejects NaN
+        msg = f"{where}: {p:g} is not a probability in [0, 1)"
+        raise SpecError(msg)
+    return p
+
+
+def _annotation(noise: Mapping[str, Any]) -> AnnotationNoise:
+    default = AnnotationNoise()
+    return AnnotationNoise(
+        boundary=_seconds(noise.get("boundary", 0.0), "noise/boundary"),
+        offset=_seconds(noise.get("offset", 0.0), "noise/offset"),
+        split=_probability(noise.get("split", 0.0), "noise/split"),
+        merge=_probability(noise.get("merge", 0.0), "noise/merge"),
+        merge_below=_seconds(noise.get("merge_below", default.merge_below), "noise/merge_below"),
+        missed=_probability(noise.get("missed", 0.0), "noise/missed"),
+    )
 
 
 def _distribution(data: Mapping[str, Any], where: str) -> Distribution:
@@ -296,4 +366,5 @@ def task_spec(data: Mapping[str, Any]) -> TaskSpec:
         ),
         precedences=tuple((p["before"], p["after"]) for p in data.get("precedences", [])),
         modes=tuple(modes) or (ModeSpec("default", 1.0),),
+        annotation=_annotation(noise),
     )

@@ -5,9 +5,12 @@
   executions: in each execution's temporal network the signs of all four keypoint
   differences are forced, clear of the equality margin and the label noise, and the
   relation they give is the same in every execution;
-* **ambiguous**: pairs outside these whose commonest relation, classified with the
-  equality margin, holds in at least ``threshold`` of a large sample of
-  demonstrations: scoring neither requires them nor counts them as wrong;
+* **ambiguous**: pairs scoring neither requires nor counts as wrong: pairs outside
+  these whose commonest relation, classified with the equality margin, holds in at
+  least ``threshold`` of the observation pairs of a large sample of demonstrations
+  (``common``), and true relations that the spec's label noise hides, holding in fewer
+  than ``identifiable`` of them (``hidden``). The sample carries the same label noise
+  as the demonstrations, so what is required is what a learner can see;
 * the **subtasks**: connected components of the actions under the specified and
   entailed relations other than before/after (they must be the spec's subtasks);
 * the **subtask precedences**: S_i before S_j when a before-relation links them.
@@ -17,34 +20,45 @@ Pairs are reported with ``a1 < a2`` (by id), the relation read from a1 to a2.
 
 from __future__ import annotations
 
-from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
 from typing import Any, Final, Literal
 
 import networkx as nx
+import numpy as np
+from numpy.typing import NDArray
 
 from pipeline.errors import SpecError
-from pipeline.model.actions import Observation
 from pipeline.model.allen import (
     KEYPOINTS,
     RELATIONS,
     PointRelation,
     Relation,
-    classify,
     converse,
     point_conditions,
 )
-from pipeline.model.inference import SEPARATING, subtask_precedences
+from pipeline.model.apkm import keypoint_differences
+from pipeline.model.inference import SEPARATING, relation_counts, subtask_precedences
 from pipeline.model.planner import Demonstration, Execution, PointIndex, execution_network
 from pipeline.model.stn import TemporalNetwork
 from pipeline.model.taskspec import TaskSpec
 from pipeline.model.timebase import NS_PER_S
 
-__all__ = ["Ambiguous", "Truth", "TruthConstraint", "normalise", "task_truth"]
+__all__ = [
+    "IDENTIFIABLE",
+    "Ambiguous",
+    "AmbiguousKind",
+    "Truth",
+    "TruthConstraint",
+    "normalise",
+    "task_truth",
+]
 
 _TOL: Final = 1e-9
+IDENTIFIABLE: Final = 0.95
+"""Least share of the sampled (noisy) observation pairs a true relation must hold in to
+be required of a learner."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,14 +71,22 @@ class TruthConstraint:
     kind: Literal["specified", "entailed"]
 
 
+AmbiguousKind = Literal["common", "hidden"]
+
+
 @dataclass(frozen=True, slots=True)
 class Ambiguous:
-    """A pair whose commonest relation holds in ``frequency`` of the sampled executions."""
+    """A pair whose ``relation`` holds in ``frequency`` of the sampled observation pairs.
+
+    ``common``: not a true relation, but its pair's commonest one; ``hidden``: a true
+    relation that the label noise hides too often for a learner to be held to it.
+    """
 
     a1: str
     relation: Relation
     a2: str
     frequency: float
+    kind: AmbiguousKind = "common"
 
 
 @dataclass(frozen=True, slots=True)
@@ -154,38 +176,46 @@ def _specified(spec: TaskSpec) -> dict[tuple[str, str], Relation]:
     return {(a1, a2): r for a1, r, a2 in stated}
 
 
-def _relation_in(demo: Demonstration, a1: str, a2: str, eps: float) -> Relation:
-    # A bimanual action is observed in both hands at about the same time: its first
-    # observation (by hand, left first) stands for it.
-    first: dict[str, Observation] = {}
-    for obs in demo.observations:
-        first.setdefault(obs.action, obs)
-    x, y = first[a1], first[a2]
-    try:
-        return classify(
-            x.start_ns / NS_PER_S,
-            x.end_ns / NS_PER_S,
-            y.start_ns / NS_PER_S,
-            y.end_ns / NS_PER_S,
-            eps,
-        )
-    except ValueError as err:
-        msg = (
-            f"{demo.demo_id}: {a1!r} and {a2!r} have no relation with the equality margin "
-            f"{eps} s ({err}); make the shorter action last longer (min_duration)"
-        )
-        raise SpecError(msg) from err
+def _observed(
+    sample: Sequence[Demonstration], eps: float
+) -> dict[tuple[str, str], NDArray[np.int64]]:
+    """(a1, a2) -> how many of its sampled observation pairs show each crisp relation.
+
+    Every observation pair counts, as it does for a learner: both hands' copies of a
+    bimanual action, and both halves of a segment that the annotator split. Pairs that
+    no relation fits (an interval of at most ``2 * eps``) are left out, as the symbolic
+    baseline leaves them out.
+    """
+    observations = [o for demo in sample for o in demo.observations]
+    differences = keypoint_differences(
+        [o.demo_id for o in observations],
+        [o.action for o in observations],
+        np.array([o.start_ns / NS_PER_S for o in observations]),
+        np.array([o.end_ns / NS_PER_S for o in observations]),
+    )
+    return {pair: relation_counts(samples, eps) for pair, samples in differences.items()}
 
 
-def task_truth(
+def _share(counts: NDArray[np.int64] | None, relation: Relation) -> float:
+    if counts is None or not counts.sum():
+        return 0.0
+    return round(float(counts[RELATIONS.index(relation)] / counts.sum()), 6)
+
+
+def task_truth(  # noqa: PLR0913 - the three thresholds, by keyword
     spec: TaskSpec,
     executions: Sequence[Execution],
     sample: Sequence[Demonstration],
     *,
     epsilon: float = 0.1,
     threshold: float = 0.8,
+    identifiable: float = IDENTIFIABLE,
 ) -> Truth:
     """Compute the ground truth of ``spec`` from its executions and a sample of demos.
+
+    ``sample`` carries the spec's label noise; a true relation that holds in fewer than
+    ``identifiable`` of its sampled observation pairs is ambiguous (``hidden``), not
+    required. Without a sample every true relation is required and none is ambiguous.
 
     Raises:
         SpecError: A subtask of the spec is not one connected component under the true
@@ -196,25 +226,30 @@ def task_truth(
     entailed = {
         p: r for p, r in _entailed(spec, executions, epsilon).items() if p not in specified
     }
-    sttcs = tuple(
-        sorted(
-            [TruthConstraint(a1, r, a2, "specified") for (a1, a2), r in specified.items()]
-            + [TruthConstraint(a1, r, a2, "entailed") for (a1, a2), r in entailed.items()],
-            key=lambda c: (c.a1, c.a2),
-        )
-    )
+    true = [TruthConstraint(a1, r, a2, "specified") for (a1, a2), r in specified.items()]
+    true += [TruthConstraint(a1, r, a2, "entailed") for (a1, a2), r in entailed.items()]
+    true.sort(key=lambda c: (c.a1, c.a2))
+    observed = _observed(sample, epsilon) if sample else {}
+    hidden = [
+        Ambiguous(c.a1, c.relation, c.a2, share, "hidden")
+        for c in true
+        if sample and (share := _share(observed.get((c.a1, c.a2)), c.relation)) < identifiable
+    ]
     true_pairs = specified.keys() | entailed.keys()
-    ambiguous = []
-    for a1, a2 in combinations(sorted(spec.action_ids), 2):
-        if (a1, a2) in true_pairs or not sample:
+    common = []
+    for (a1, a2), counts in sorted(observed.items()):
+        if (a1, a2) in true_pairs or not counts.sum():
             continue
-        counts = Counter(_relation_in(demo, a1, a2, epsilon) for demo in sample)
-        relation, count = counts.most_common(1)[0]
-        if count / len(sample) >= threshold:
-            ambiguous.append(Ambiguous(a1, relation, a2, round(count / len(sample), 6)))
+        relation = RELATIONS[int(np.argmax(counts))]
+        if (share := _share(counts, relation)) >= threshold:
+            common.append(Ambiguous(a1, relation, a2, share))
+    ambiguous = sorted(hidden + common, key=lambda a: (a.a1, a.a2))
+    hidden_pairs = {(a.a1, a.a2) for a in hidden}
+    sttcs = tuple(c for c in true if (c.a1, c.a2) not in hidden_pairs)
     graph: nx.Graph[str] = nx.Graph()
     graph.add_nodes_from(spec.action_ids)
-    graph.add_edges_from((c.a1, c.a2) for c in sttcs if c.relation not in SEPARATING)
+    # Subtasks are a property of the task: the relations the noise hides still link them.
+    graph.add_edges_from((c.a1, c.a2) for c in true if c.relation not in SEPARATING)
     components = {frozenset(c) for c in nx.connected_components(graph)}
     subtasks = tuple(spec.members(s) for s in spec.subtasks)
     for name, members in zip(spec.subtasks, subtasks, strict=True):
@@ -225,7 +260,7 @@ def task_truth(
                 f"before/after: {members[0]!r} is linked to exactly {sorted(joined)}"
             )
             raise SpecError(msg)
-    precedences = subtask_precedences(subtasks, [(c.a1, c.relation, c.a2) for c in sttcs])
+    precedences = subtask_precedences(subtasks, [(c.a1, c.relation, c.a2) for c in true])
     return Truth(
         task=spec.name,
         actions=tuple(sorted(spec.action_ids)),
@@ -234,5 +269,11 @@ def task_truth(
         subtasks=subtasks,
         subtask_names=spec.subtasks,
         subtask_precedences=precedences,
-        parameters={"epsilon": epsilon, "threshold": threshold, "samples": len(sample)},
+        parameters={
+            "epsilon": epsilon,
+            "threshold": threshold,
+            "identifiable": identifiable,
+            "samples": len(sample),
+            "noise": {"jitter": spec.jitter, "fps": spec.fps, **spec.annotation.as_dict()},
+        },
     )

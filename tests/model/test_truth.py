@@ -29,6 +29,7 @@ from pipeline.model.taskspec import TaskSpec
 from pipeline.model.truth import Truth, normalise, task_truth
 
 SAMPLE = 500
+EPS_NS = 100_000_000  # the equality margin, 0.1 s
 
 CONVERSE: dict[str, str] = {
     "before": "after", "meets": "met_by", "overlaps": "overlapped_by",
@@ -238,21 +239,32 @@ def test_an_entailed_relation_holds_with_the_equality_margin() -> None:
 # --- ambiguous pairs ------------------------------------------------------------------
 
 
+def ns_intervals(demo: Demonstration) -> dict[str, list[tuple[int, int]]]:
+    """Every observed interval of each action in whole nanoseconds, as labels hold them."""
+    found: dict[str, list[tuple[int, int]]] = {}
+    for obs in demo.observations:
+        found.setdefault(obs.action, []).append((obs.start_ns, obs.end_ns))
+    return found
+
+
 def test_ambiguous_pairs_are_exactly_the_others_whose_commonest_relation_is_frequent(
     pouring_truth: Truth, pouring_sample: tuple[Demonstration, ...]
 ) -> None:
+    # Counted over every observation pair, in exact nanoseconds: 0.1 s apart is equal.
     true_pairs = {(c.a1, c.a2) for c in pouring_truth.sttcs}
     expected = {}
     for a1, a2 in combinations(pouring_truth.actions, 2):
         if (a1, a2) in true_pairs:
             continue
         counts = Counter(
-            allen_relation(first[a1], first[a2], EPS)
-            for first in map(first_intervals, pouring_sample)
+            allen_relation(x, y, EPS_NS)
+            for observed in map(ns_intervals, pouring_sample)
+            for x, y in product(observed[a1], observed[a2])
         )
+        counts.pop(None, None)
         relation, count = counts.most_common(1)[0]
-        if count / SAMPLE >= 0.8:
-            expected[(a1, a2)] = (relation, count / SAMPLE)
+        if count / counts.total() >= 0.8:
+            expected[(a1, a2)] = (relation, count / counts.total())
     found = {(a.a1, a.a2): (a.relation, a.frequency) for a in pouring_truth.ambiguous}
     assert found.keys() == expected.keys()
     for pair, (relation, frequency) in found.items():
@@ -275,7 +287,14 @@ def test_the_threshold_decides_which_pairs_are_ambiguous(pouring: TaskSpec) -> N
 
 
 def test_the_truth_records_its_parameters(pouring_truth: Truth) -> None:
-    assert pouring_truth.parameters == {"epsilon": 0.1, "threshold": 0.8, "samples": SAMPLE}
+    parameters = dict(pouring_truth.parameters)
+    assert parameters.pop("noise") == {
+        "jitter": 0.015, "fps": 30.0, "boundary": 0.0, "offset": 0.0, "split": 0.0,
+        "merge": 0.0, "merge_below": 0.5, "missed": 0.0,
+    }  # fmt: skip
+    assert parameters == {
+        "epsilon": 0.1, "threshold": 0.8, "identifiable": 0.95, "samples": SAMPLE
+    }  # fmt: skip
     assert pouring_truth.task == "pouring"
 
 
