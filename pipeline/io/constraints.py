@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from graphlib import CycleError, TopologicalSorter
 from pathlib import Path
-from typing import Any, Final
+from typing import Any, Final, cast
 
 from pipeline.errors import InputError
 from pipeline.io.apkm import check_seconds, duration_document, read_durations
 from pipeline.io.jsonartefact import plain, read_json_artefact, write_json_artefact
-from pipeline.model.allen import RELATIONS
+from pipeline.model.allen import RELATIONS, Relation
 from pipeline.model.constraints import SSTTC, STTC, Dropped, PairDegrees, TaskConstraints
+from pipeline.model.subtasks import Merge
 
 __all__ = ["CONSTRAINTS_CONTRACT", "read_constraints", "write_constraints"]
 
@@ -39,6 +41,10 @@ def constraints_document(model: TaskConstraints, source: dict[str, str]) -> dict
         ],
         "subtasks": [list(s) for s in model.subtasks],
         "subtask_precedences": [list(p) for p in model.subtask_precedences],
+        "merged_subtasks": [
+            {"parts": [list(p) for p in m.parts], "because": [list(c) for c in m.because]}
+            for m in model.merged_subtasks
+        ],
         "ssttcs": [
             {
                 "a1": s.a1,
@@ -86,9 +92,17 @@ def read_constraints(path: Path) -> TaskConstraints:
     for i, item in enumerate(doc["ssttcs"]):
         check_seconds(path, f"ssttcs/{i}", [item["mean"], item["std"]])
     subtasks = tuple(tuple(s) for s in doc["subtasks"])
+    order: TopologicalSorter[int] = TopologicalSorter()
     for i, (a, b) in enumerate(doc["subtask_precedences"]):
         if max(a, b) >= len(subtasks):
             raise InputError(path, f"[{a}, {b}] names no subtask", f"subtask_precedences/{i}")
+        order.add(b, a)
+    try:
+        order.prepare()
+    except CycleError as err:  # written by a version before precedences were made acyclic
+        cycle = " before ".join(f"subtask {i}" for i in err.args[1])
+        msg = f"the precedences form a cycle: {cycle}"
+        raise InputError(path, msg, "subtask_precedences") from err
     return TaskConstraints(
         actions=tuple(doc["actions"]),
         relations=tuple(PairDegrees(p["a1"], p["a2"], p["degrees"]) for p in doc["relations"]),
@@ -114,4 +128,11 @@ def read_constraints(path: Path) -> TaskConstraints:
         ),
         durations=read_durations(doc["durations"], path),
         parameters=doc["parameters"],
+        merged_subtasks=tuple(
+            Merge(
+                tuple(tuple(p) for p in m["parts"]),
+                tuple(cast("tuple[str, Relation, str]", tuple(c)) for c in m["because"]),
+            )
+            for m in doc.get("merged_subtasks", [])
+        ),
     )

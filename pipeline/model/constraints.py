@@ -13,6 +13,7 @@ from typing import Any, Literal
 
 from pipeline.model.allen import Relation
 from pipeline.model.apkm import DurationStats
+from pipeline.model.subtasks import Merge
 
 __all__ = ["SSTTC", "STTC", "Dropped", "Method", "PairDegrees", "TaskConstraints"]
 
@@ -84,6 +85,7 @@ class TaskConstraints:
         ssttcs: Subsymbolic constraints of the STTCs.
         durations: action -> its duration statistics (s), mean start and hand counts.
         parameters: epsilon, tau, method, and the APKM's parameters.
+        merged_subtasks: Subtasks made of parts the precedences ordered both ways.
     """
 
     actions: tuple[str, ...]
@@ -95,3 +97,4 @@ class TaskConstraints:
     ssttcs: tuple[SSTTC, ...]
     durations: Mapping[str, DurationStats] = field(default_factory=dict)
     parameters: Mapping[str, Any] = field(default_factory=dict)
+    merged_subtasks: tuple[Merge, ...] = ()

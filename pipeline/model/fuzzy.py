@@ -5,14 +5,28 @@ each GMM of keypoint differences ``d = t1 - t2`` into degrees of membership to t
 time point relations, and the four GMMs of an action pair into degrees of membership to
 the 13 Allen relations (DESIGN.md, "Infer", steps 1 and 2).
 
-**Point relations.** Components whose mean lies inside the equality margin
-``[-eps, eps]`` stand for observations where the two keypoints coincide; they are left
-out, and the rest, with their weights as they are (not renormalised), give the density
-``f_ne``. The mass of ``f_ne`` below ``-eps`` is the degree of ``before``, above ``eps``
-that of ``after``, and whatever is left, including the whole weight of the dropped
-components and the tails of the others that fall inside the margin, that of ``equals``.
-Each Gaussian's mass is a difference of normal CDFs, so no numerical integration is
+**Point relations.** The degree of ``before`` is the mixture's mass below ``-eps``,
+that of ``after`` its mass above ``eps``, and ``equals`` is what lies between. The
+paper first drops the components whose mean lies inside the margin and gives their
+whole weight to ``equals``; we integrate them like the others. The two agree for a
+component narrower than the margin (the keypoints of a shared cut, or synchronised
+ones); they part for a wide component that merely centres near zero: two hands that
+set off independently, about 0.3 s after the start each, have start differences
+spread over +-0.5 s, and the paper's rule calls all of it ``equals`` (degree 1.0 for
+``approach cup starts approach milk``, which a third of the observations show). Each
+Gaussian's mass is a difference of normal CDFs, so no numerical integration is
 needed.
+
+**Support.** The paper integrates each Gaussian over the whole line. A keypoint
+difference has bounded support, though: the end-end difference of two actions of one
+hand that meet is minus a duration, never above minus the shortest one. One Gaussian
+fitted to such a skewed set puts part of its mass beyond every observation, and when
+that tail crosses the margin it costs a relation that holds in every observation pair
+(``approach bulb meets lift bulb`` at 0.90 under labels with 0.25 s of boundary noise,
+while every pair showed it). Each component is therefore cut to the range of the
+differences it was fitted to, and renormalised there: its weight is EM's, its shape
+within the observations the Gaussian's, and nothing is claimed beyond what was seen.
+A set of one distinct value is a point mass there, as the crisp relation of it is.
 
 **Interval relations.** An Allen relation is the conjunction of four point relations
 (:func:`pipeline.model.allen.point_conditions`, the grey conditions of Table II
@@ -71,34 +85,64 @@ def check_epsilon(eps: float) -> None:
         raise ValueError(msg)
 
 
-def point_degrees(m: Mixture, eps: float = DEFAULT_EPSILON) -> dict[PointRelation, float]:
+def point_degrees(
+    m: Mixture, eps: float = DEFAULT_EPSILON, support: tuple[float, float] | None = None
+) -> dict[PointRelation, float]:
     """Return the degrees of membership of a GMM of ``t1 - t2`` to the point relations.
 
     Args:
         m: GMM of the differences (k components; means and stds in seconds).
-        eps: Equality margin (s); components with ``|mean| <= eps`` are dropped.
+        eps: Equality margin (s).
+        support: (least, greatest) difference observed (s): each component is cut to
+            it (see the module docstring); ``None``: the whole real line, as the paper
+            integrates.
 
     Returns:
         ``before``, ``equals``, ``after``, each in [0, 1], summing to 1.
 
-    The dropped components' weight goes to ``equals``, not spread over the others:
+    A component centred inside the margin gives its tails beyond it to before and after
+    (the paper would give all of its weight to equals):
 
     >>> m = Mixture(np.array([0.5, 0.5]), np.array([-1.0, 0.05]), np.array([0.1, 0.1]), 10)
     >>> {r: round(d, 4) for r, d in point_degrees(m, 0.1).items()}
-    {'before': 0.5, 'equals': 0.5, 'after': 0.0}
+    {'before': 0.5334, 'equals': 0.3123, 'after': 0.1543}
+
+    A tail beyond every observation is not evidence: differences seen between -0.9 and
+    -0.2 s are all "before", however wide the component fitted to them.
+
+    >>> m = Mixture(np.array([1.0]), np.array([-0.5]), np.array([0.3]), 10)
+    >>> round(point_degrees(m, 0.1)["before"], 3), point_degrees(m, 0.1, (-0.9, -0.2))["before"]
+    (0.909, 1.0)
 
     Raises:
         ValueError: ``eps`` is negative or NaN.
     """
-    before, equals, after = _point_degrees_of([m], eps)[0]
+    bounds = None if support is None else np.array([support], dtype=np.float64)
+    before, equals, after = _point_degrees_of([m], eps, bounds)[0]
     return {"before": float(before), "equals": float(equals), "after": float(after)}
 
 
-def _point_degrees_of(mixtures: Sequence[Mixture], eps: float) -> NDArray[np.float64]:
+def _mass(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Standard normal mass of [lo, hi] (z units, lo <= hi), precise in either tail.
+
+    ``ndtr`` is the standard normal CDF as a bare ufunc (scipy.stats.norm spends 20x as
+    long checking arguments). Above the mean the mass is taken from the upper tail,
+    ``ndtr(-lo) - ndtr(-hi)``, which keeps its digits where ``ndtr(hi) - ndtr(lo)``
+    would cancel.
+    """
+    upper = lo > 0.0
+    mass = np.where(upper, ndtr(-lo) - ndtr(-hi), ndtr(hi) - ndtr(lo))
+    return np.maximum(mass, 0.0)
+
+
+def _point_degrees_of(
+    mixtures: Sequence[Mixture], eps: float, support: NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
     """(n, 3) degrees of n GMMs to before, equals and after, as :func:`point_degrees`.
 
-    All the components go through one vectorised CDF, which is what makes scoring every
-    step of a learning scenario affordable.
+    ``support`` is (n, 2): each GMM's least and greatest observed difference, or
+    ``None`` for the whole line. All the components go through one vectorised CDF,
+    which is what makes scoring every step of a learning scenario affordable.
     """
     check_epsilon(eps)
     if not mixtures:
@@ -107,16 +151,31 @@ def _point_degrees_of(mixtures: Sequence[Mixture], eps: float) -> NDArray[np.flo
     means = np.concatenate([m.means for m in mixtures])
     stds = np.concatenate([m.stds for m in mixtures])
     owner = np.repeat(np.arange(len(mixtures)), [m.components for m in mixtures])
-    kept = np.where(np.abs(means) > eps, weights, 0.0)
-    # Mass of each kept Gaussian below -eps and above eps. ndtr is the standard normal
-    # CDF as a bare ufunc (scipy.stats.norm spends 20x as long checking arguments); the
-    # upper tail is ndtr of the negated bound, which keeps its precision where 1 - cdf
-    # would cancel.
-    before = np.bincount(owner, kept * ndtr((-eps - means) / stds), len(mixtures))
-    after = np.bincount(owner, kept * ndtr((means - eps) / stds), len(mixtures))
+    if support is None:
+        lo, hi = np.full_like(means, -np.inf), np.full_like(means, np.inf)
+    else:
+        lo, hi = support[owner, 0], support[owner, 1]
+    # Each Gaussian restricted to [lo, hi] and renormalised there: its weight stays
+    # what EM gave it, only its tails beyond the observations are given back to it.
+    z_lo, z_hi = (lo - means) / stds, (hi - means) / stds
+    total = _mass(z_lo, z_hi)
+    z_minus, z_plus = (-eps - means) / stds, (eps - means) / stds
+    below = _mass(z_lo, np.maximum(np.minimum(z_hi, z_minus), z_lo))
+    above = _mass(np.minimum(np.maximum(z_lo, z_plus), z_hi), z_hi)
+    # A component with no mass inside the support (a single observed value: lo = hi)
+    # is a point mass at the observation nearest its mean.
+    point = np.clip(means, lo, hi)
+    degenerate = total <= _NO_MASS
+    share_below = np.where(degenerate, point < -eps, below / np.where(degenerate, 1.0, total))
+    share_above = np.where(degenerate, point > eps, above / np.where(degenerate, 1.0, total))
+    before = np.bincount(owner, weights * share_below, len(mixtures))
+    after = np.bincount(owner, weights * share_above, len(mixtures))
     # Weights summing to 1 only up to rounding could push a degree a few ulps past 1.
     before, after = np.minimum(before, 1.0), np.minimum(after, 1.0)
     return np.stack([before, np.maximum(0.0, 1.0 - before - after), after], axis=1)
+
+
+_NO_MASS: Final = 1e-12  # below this a component's mass in its support is rounding noise
 
 
 # Row r of _CONDITIONS: the point relation (0 before, 1 equals, 2 after) each keypoint
@@ -144,6 +203,12 @@ _MIRROR_KEYS: Final = np.array([_KEY_INDEX[mirror(k)] for k in KEYPOINTS])
 _FLIPPED: Final = np.array([2, 1, 0])
 
 
+def _range(samples: NDArray[np.float64]) -> tuple[float, float]:
+    if not len(samples):
+        return -np.inf, np.inf
+    return float(np.min(samples)), float(np.max(samples))
+
+
 def allen_degrees_of(
     pairs: Sequence[PairModel], eps: float = DEFAULT_EPSILON
 ) -> NDArray[np.float64]:
@@ -157,7 +222,10 @@ def allen_degrees_of(
     Raises:
         ValueError: ``eps`` is negative or NaN.
     """
-    degrees = _point_degrees_of([p.mixtures[k] for p in pairs for k in KEYPOINTS], eps)
+    support = np.array(
+        [_range(p.samples[k]) for p in pairs for k in KEYPOINTS], dtype=np.float64
+    ).reshape(-1, 2)
+    degrees = _point_degrees_of([p.mixtures[k] for p in pairs for k in KEYPOINTS], eps, support)
     points = degrees.reshape(len(pairs), len(KEYPOINTS), 3)
     mirrored = points[:, _MIRROR_KEYS][:, :, _FLIPPED]
     keys = np.arange(len(KEYPOINTS))

@@ -28,7 +28,6 @@ from collections.abc import Iterable, Mapping, Sequence
 from functools import lru_cache
 from typing import Any, Final
 
-import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
@@ -49,6 +48,7 @@ from pipeline.model.apkm import APKM, PairModel
 from pipeline.model.constraints import SSTTC, STTC, Dropped, Method, PairDegrees, TaskConstraints
 from pipeline.model.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
 from pipeline.model.mixture import Mixture
+from pipeline.model.subtasks import SEPARATING, Partition, find_partition, non_separating
 
 __all__ = [
     "DEFAULT_TAU",
@@ -63,7 +63,6 @@ __all__ = [
     "path_consistent",
     "relation_counts",
     "select_component",
-    "subtask_precedences",
     "symbolic_degrees",
 ]
 
@@ -82,8 +81,6 @@ KEYPOINT_NAMES: Final[dict[Keypoints, str]] = {
 }
 """How :class:`~pipeline.model.constraints.SSTTC` names the keypoint differences."""
 
-SEPARATING: Final = frozenset({"before", "after"})
-"""The relations that order two actions apart: they do not tie a subtask together."""
 _POINT_CODE: Final[dict[PointRelation, int]] = {"before": 0, "equals": 1, "after": 2}
 # The four point relations of a row as a base-3 number (ss most significant) -> index
 # of the relation they define in RELATIONS, -1 for the 81 - 13 combinations of none.
@@ -366,47 +363,24 @@ def assign_sttcs(
 
 
 def find_subtasks(
-    actions: Iterable[str], sttcs: Iterable[STTC]
-) -> tuple[tuple[tuple[str, ...], ...], tuple[tuple[int, int], ...]]:
-    """Return the subtasks and their precedences (DESIGN.md, "Infer", step 4).
+    actions: Iterable[str],
+    sttcs: Iterable[STTC],
+    degrees: Iterable[PairDegrees] = (),
+    tau: float = DEFAULT_TAU,
+) -> Partition:
+    """Return the subtasks and their precedences (step 4; :mod:`pipeline.model.subtasks`).
 
-    Subtasks are the connected components of the actions under the STTCs whose
-    relation is neither before nor after, each sorted, sorted by first action; (i, j)
-    is a precedence when a before-STTC (or an after-STTC, read the other way) leads from
-    an action of subtask i to one of subtask j != i.
+    Components of the actions under the STTCs other than before/after and under the
+    pairs of ``degrees`` that are not ordered apart with a degree of at least ``tau``;
+    components ordered both ways by the before-STTCs are merged.
 
     >>> sttcs = [STTC("a", "during", "b", 1.0), STTC("b", "before", "c", 1.0)]
-    >>> find_subtasks(["a", "b", "c", "d"], sttcs)
+    >>> p = find_subtasks(["a", "b", "c", "d"], sttcs)
+    >>> p.subtasks, p.precedences
     ((('a', 'b'), ('c',), ('d',)), ((0, 1),))
     """
-    sttcs = tuple(sttcs)
-    graph: nx.Graph[str] = nx.Graph()
-    graph.add_nodes_from(actions)
-    graph.add_nodes_from(a for c in sttcs for a in (c.a1, c.a2))
-    graph.add_edges_from((c.a1, c.a2) for c in sttcs if c.relation not in SEPARATING)
-    subtasks = tuple(sorted(tuple(sorted(c)) for c in nx.connected_components(graph)))
-    return subtasks, subtask_precedences(subtasks, [(c.a1, c.relation, c.a2) for c in sttcs])
-
-
-def subtask_precedences(
-    subtasks: Sequence[Sequence[str]], relations: Iterable[tuple[str, Relation, str]]
-) -> tuple[tuple[int, int], ...]:
-    """Return the subtask precedences that ``relations`` give.
-
-    (i, j), sorted, for every before-relation (or after, read the other way) that leads
-    from an action of ``subtasks[i]`` to one of ``subtasks[j]``, j != i.
-
-    >>> subtask_precedences([("a",), ("b",)], [("a", "after", "b")])
-    ((1, 0),)
-    """
-    index = {a: i for i, subtask in enumerate(subtasks) for a in subtask}
-    found = set()
-    for a1, relation, a2 in relations:
-        if relation in SEPARATING:
-            first, then = (a1, a2) if relation == "before" else (a2, a1)
-            if index[first] != index[then]:
-                found.add((index[first], index[then]))
-    return tuple(sorted(found))
+    linked = non_separating(((d.a1, d.a2, d.degrees) for d in degrees), tau)
+    return find_partition(actions, [(c.a1, c.relation, c.a2) for c in sttcs], linked)
 
 
 def select_component(m: Mixture, condition: PointRelation, eps: float) -> int | None:
@@ -489,7 +463,7 @@ def infer_constraints(
     _check_fraction("tau", tau)
     relations = pair_degrees(apkm, epsilon, method)
     sttcs, dropped = assign_sttcs(relations, tau)
-    subtasks, precedences = find_subtasks(apkm.actions, sttcs)
+    partition = find_subtasks(apkm.actions, sttcs, relations, tau)
     parameters: dict[str, Any] = {"epsilon": epsilon, "tau": tau, "method": method}
     for key, value in apkm.parameters.items():
         parameters.setdefault(key, _plain(value))
@@ -498,9 +472,10 @@ def infer_constraints(
         relations=relations,
         sttcs=sttcs,
         dropped=dropped,
-        subtasks=subtasks,
-        subtask_precedences=precedences,
+        subtasks=partition.subtasks,
+        subtask_precedences=partition.precedences,
         ssttcs=find_ssttcs(apkm, sttcs, epsilon),
         durations=dict(sorted(apkm.durations.items())),
         parameters=parameters,
+        merged_subtasks=partition.merged,
     )

@@ -280,17 +280,18 @@ class Learner:
         """The STTCs, subtasks and precedences ``method`` infers now (no SSTTCs)."""
         degrees = tuple(PairDegrees(*p, d) for p, d in sorted(self._degrees[method].items()))
         sttcs, dropped = assign_sttcs(degrees, self.config.tau)
-        subtasks, precedences = find_subtasks(sorted(self.actions), sttcs)
+        partition = find_subtasks(sorted(self.actions), sttcs, degrees, self.config.tau)
         parameters = {"epsilon": self.config.epsilon, "tau": self.config.tau, "method": method}
         return TaskConstraints(
             tuple(sorted(self.actions)),
             degrees,
             sttcs,
             dropped,
-            subtasks,
-            precedences,
+            partition.subtasks,
+            partition.precedences,
             (),
             parameters=parameters,
+            merged_subtasks=partition.merged,
         )
 
 

@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 from itertools import combinations
 from typing import Any, Final, Literal
 
-import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
@@ -39,9 +38,10 @@ from pipeline.model.allen import (
     point_conditions,
 )
 from pipeline.model.apkm import keypoint_differences
-from pipeline.model.inference import SEPARATING, relation_counts, subtask_precedences
+from pipeline.model.inference import relation_counts
 from pipeline.model.planner import Demonstration, Execution, PointIndex, execution_network
 from pipeline.model.stn import TemporalNetwork
+from pipeline.model.subtasks import find_partition, subtask_precedences
 from pipeline.model.taskspec import TaskSpec
 from pipeline.model.timebase import NS_PER_S
 
@@ -202,6 +202,61 @@ def _share(counts: NDArray[np.int64] | None, relation: Relation) -> float:
     return round(float(counts[RELATIONS.index(relation)] / counts.sum()), 6)
 
 
+def _subtasks(
+    spec: TaskSpec,
+    sttcs: Sequence[TruthConstraint],
+    observed: dict[tuple[str, str], NDArray[np.int64]],
+    identifiable: float,
+) -> tuple[tuple[tuple[str, ...], ...], tuple[str, ...]]:
+    """The subtasks a learner can find, and their names.
+
+    They are tied as :func:`~pipeline.model.subtasks.find_partition` ties them: by the
+    required relations other than before/after, and by the pairs that are not ordered
+    apart in at least ``identifiable`` of the sampled observation pairs. Without
+    annotation noise they must be the spec's subtasks; with it, the noise may hide what
+    ties a subtask together, and each part found must lie within one of the spec's
+    subtasks (named after it, numbered when it falls apart).
+
+    Raises:
+        SpecError: A subtask is not learnable as the spec declares it.
+    """
+    linked = [
+        pair
+        for pair, counts in observed.items()
+        if counts.sum() and 1.0 - counts[_SEPARATING].sum() / counts.sum() >= identifiable
+    ]
+    found = find_partition(spec.action_ids, [(c.a1, c.relation, c.a2) for c in sttcs], linked)
+    declared = {a: name for name in spec.subtasks for a in spec.members(name)}
+    parts: dict[str, list[tuple[str, ...]]] = {name: [] for name in spec.subtasks}
+    for part in found.subtasks:
+        owners = sorted({declared[a] for a in part})
+        if len(owners) > 1:
+            msg = (
+                f"subtasks {', '.join(map(repr, owners))} are tied together by relations "
+                f"other than before/after: {', '.join(part)} form one component"
+            )
+            raise SpecError(msg)
+        parts[owners[0]].append(tuple(a for a in spec.members(owners[0]) if a in part))
+    subtasks: list[tuple[str, ...]] = []
+    names: list[str] = []
+    for name, pieces in parts.items():
+        if len(pieces) > 1 and not spec.annotation.active:
+            msg = (
+                f"subtask {name!r} is not one component of the true relations other than "
+                f"before/after: it falls apart into {' | '.join(map(', '.join, pieces))}"
+            )
+            raise SpecError(msg)
+        pieces.sort(key=lambda piece: spec.members(name).index(piece[0]))
+        subtasks += pieces
+        names += (
+            [name] if len(pieces) == 1 else [f"{name} ({k})" for k in range(1, len(pieces) + 1)]
+        )
+    return tuple(subtasks), tuple(names)
+
+
+_SEPARATING: Final = [RELATIONS.index(r) for r in ("before", "after")]
+
+
 def task_truth(  # noqa: PLR0913 - the three thresholds, by keyword
     spec: TaskSpec,
     executions: Sequence[Execution],
@@ -246,28 +301,15 @@ def task_truth(  # noqa: PLR0913 - the three thresholds, by keyword
     ambiguous = sorted(hidden + common, key=lambda a: (a.a1, a.a2))
     hidden_pairs = {(a.a1, a.a2) for a in hidden}
     sttcs = tuple(c for c in true if (c.a1, c.a2) not in hidden_pairs)
-    graph: nx.Graph[str] = nx.Graph()
-    graph.add_nodes_from(spec.action_ids)
-    # Subtasks are a property of the task: the relations the noise hides still link them.
-    graph.add_edges_from((c.a1, c.a2) for c in true if c.relation not in SEPARATING)
-    components = {frozenset(c) for c in nx.connected_components(graph)}
-    subtasks = tuple(spec.members(s) for s in spec.subtasks)
-    for name, members in zip(spec.subtasks, subtasks, strict=True):
-        if frozenset(members) not in components:
-            joined = next(c for c in components if members[0] in c)
-            msg = (
-                f"subtask {name!r} is not one component of the true relations other than "
-                f"before/after: {members[0]!r} is linked to exactly {sorted(joined)}"
-            )
-            raise SpecError(msg)
-    precedences = subtask_precedences(subtasks, [(c.a1, c.relation, c.a2) for c in true])
+    subtasks, names = _subtasks(spec, sttcs, observed, identifiable)
+    precedences = subtask_precedences(subtasks, [(c.a1, c.relation, c.a2) for c in sttcs])
     return Truth(
         task=spec.name,
         actions=tuple(sorted(spec.action_ids)),
         sttcs=sttcs,
         ambiguous=tuple(ambiguous),
         subtasks=subtasks,
-        subtask_names=spec.subtasks,
+        subtask_names=names,
         subtask_precedences=precedences,
         parameters={
             "epsilon": epsilon,

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.stats import truncnorm
 
 from pipeline.model.allen import KEYPOINTS, RELATIONS, Keypoints, PointRelation, Relation
 from pipeline.model.apkm import PairModel, fit_apkm
@@ -48,13 +49,24 @@ def mixture(*components: tuple[float, float, float]) -> Mixture:
     return Mixture(w, mu, sd, 10)
 
 
-def reference(components: list[tuple[float, float, float]], eps: float) -> dict[str, float]:
+Support = tuple[float, float]
+WHOLE_LINE: Support = (-math.inf, math.inf)
+
+
+def reference(
+    components: list[tuple[float, float, float]], eps: float, support: Support = WHOLE_LINE
+) -> dict[str, float]:
+    """Each component's mass below -eps and above eps, cut to ``support`` and renormalised.
+
+    Written from the definition of a truncated normal, term by term.
+    """
+    lo, hi = support
     before = after = 0.0
     for w, mu, sd in components:
-        if abs(mu) <= eps:
-            continue
-        before += w * phi((-eps - mu) / sd)
-        after += w * (1.0 - phi((eps - mu) / sd))
+        cdf = [phi((x - mu) / sd) for x in (lo, min(hi, -eps), max(lo, eps), hi)]
+        inside = cdf[3] - cdf[0]
+        before += w * max(0.0, cdf[1] - cdf[0]) / inside
+        after += w * max(0.0, cdf[3] - cdf[2]) / inside
     return {"before": before, "equals": 1.0 - before - after, "after": after}
 
 
@@ -65,27 +77,72 @@ def test_point_degrees_of_one_gaussian_are_its_tail_masses() -> None:
     assert got["equals"] == pytest.approx(phi(2.2) - phi(1.8), abs=1e-12)
 
 
-def test_point_degrees_drop_components_in_the_margin_without_renormalising() -> None:
+def test_a_component_centred_in_the_margin_gives_its_tails_to_before_and_after() -> None:
+    # The paper drops it and gives all its 0.4 to equals; its tails count here.
     components = [(0.3, -1.0, 0.2), (0.4, 0.05, 0.1), (0.3, 2.0, 0.5)]
     got = point_degrees(mixture(*components), 0.1)
-    expected = reference(components, 0.1)
-    assert got == pytest.approx(expected, abs=1e-12)
-    # The dropped component's 0.4 stays in equals: before + after is at most 0.6.
-    assert got["before"] + got["after"] < 0.6
-    assert got["equals"] > 0.4
-    assert got["before"] == pytest.approx(0.3 * phi(4.5) + 0.3 * phi(-4.2), abs=1e-12)
+    assert got == pytest.approx(reference(components, 0.1), abs=1e-12)
+    middle = 0.4 * (phi(0.5) - phi(-1.5))  # the middle component's mass within +-0.1
+    tails = 0.3 * (phi(5.5) - phi(4.5)) + 0.3 * (phi(-3.8) - phi(-4.2))  # the others'
+    assert got["equals"] == pytest.approx(middle + tails, abs=1e-12)
+    before = 0.3 * phi(4.5) + 0.4 * phi(-1.5) + 0.3 * phi(-4.2)
+    assert got["before"] == pytest.approx(before, abs=1e-12)
 
 
-def test_a_component_on_the_margin_boundary_counts_as_equal() -> None:
+def test_a_narrow_component_in_the_margin_is_all_equals() -> None:
+    got = point_degrees(mixture((1.0, 0.02, 0.0136)), 0.1)
+    assert got["equals"] == pytest.approx(1.0, abs=1e-8)
+
+
+def test_a_component_on_the_margin_boundary_is_half_inside() -> None:
     got = point_degrees(mixture((0.5, -0.1, 0.01), (0.5, 0.1, 0.01)), 0.1)
-    assert got == {"before": 0.0, "equals": 1.0, "after": 0.0}
+    assert got == pytest.approx({"before": 0.25, "equals": 0.5, "after": 0.25}, abs=1e-12)
 
 
-def test_without_a_margin_only_a_zero_mean_is_dropped() -> None:
+def test_without_a_margin_nothing_is_equal() -> None:
     components = [(0.5, 0.0, 1.0), (0.5, 0.05, 0.1)]
     got = point_degrees(mixture(*components), 0.0)
     assert got == pytest.approx(reference(components, 0.0), abs=1e-12)
-    assert got["after"] == pytest.approx(0.5 * phi(0.5), abs=1e-12)
+    assert got["after"] == pytest.approx(0.25 + 0.5 * phi(0.5), abs=1e-12)
+    assert got["equals"] == pytest.approx(0.0, abs=1e-12)
+
+
+# --- the support: no mass beyond the observations -------------------------------------
+
+
+def test_a_tail_beyond_every_observation_costs_no_relation() -> None:
+    # The end-end difference of two actions of one hand that meet: minus a duration,
+    # never above -0.2 s here; one normal fitted to it spills over the margin.
+    wide = mixture((1.0, -0.51, 0.32))
+    assert point_degrees(wide, 0.1)["before"] == pytest.approx(phi(0.41 / 0.32), abs=1e-12)
+    assert point_degrees(wide, 0.1, (-1.4, -0.2))["before"] == 1.0
+
+
+def test_the_support_cuts_and_renormalises_each_component() -> None:
+    components = [(0.6, -0.3, 0.2), (0.4, 0.4, 0.3)]
+    support = (-0.7, 0.9)
+    got = point_degrees(mixture(*components), 0.1, support)
+    assert got == pytest.approx(reference(components, 0.1, support), abs=1e-12)
+    # scipy's truncated normal, as a second reference for one component's share.
+    lo, hi = ((x + 0.3) / 0.2 for x in support)
+    share = truncnorm.cdf(-0.1, lo, hi, loc=-0.3, scale=0.2)
+    first_only = point_degrees(mixture((1.0, -0.3, 0.2)), 0.1, support)["before"]
+    assert first_only == pytest.approx(share, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("value", "relation"), [(-0.5, "before"), (0.05, "equals"), (2.0, "after")]
+)
+def test_one_observed_value_is_a_point_mass_there(value: float, relation: str) -> None:
+    got = point_degrees(mixture((1.0, value, 0.0136)), 0.1, (value, value))
+    assert got[relation] == 1.0
+    assert sum(got.values()) == 1.0
+
+
+def test_a_support_wider_than_the_mixture_changes_nothing() -> None:
+    components = [(0.5, -1.0, 0.3), (0.5, 0.5, 0.2)]
+    whole = point_degrees(mixture(*components), 0.1)
+    assert point_degrees(mixture(*components), 0.1, (-1e3, 1e3)) == pytest.approx(whole)
 
 
 @pytest.mark.parametrize("eps", [-0.1, math.nan])
@@ -106,28 +163,40 @@ components_strategy = st.lists(
 
 
 @settings(max_examples=50, deadline=None)
-@given(components_strategy, st.sampled_from([0.0, 0.05, 0.1, 0.5]))
+@given(
+    components_strategy,
+    st.sampled_from([0.0, 0.05, 0.1, 0.5]),
+    st.one_of(st.none(), st.tuples(st.floats(-3.0, 3.0), st.floats(0.0, 3.0))),
+)
 def test_point_degrees_match_the_reference_and_negation_swaps_before_and_after(
-    raw: list[tuple[float, float, float]], eps: float
+    raw: list[tuple[float, float, float]], eps: float, cut: tuple[float, float] | None
 ) -> None:
     total = sum(w for w, _, _ in raw)
     components = [(w / total, mu, sd) for w, mu, sd in raw]
-    got = point_degrees(mixture(*components), eps)
-    assert got == pytest.approx(reference(components, eps), abs=1e-9)
+    # A support as EM leaves it: the component means lie within the observed range.
+    means = [mu for _, mu, _ in components]
+    support = None if cut is None else (min(*means, cut[0]), max(means) + cut[1])
+    got = point_degrees(mixture(*components), eps, support)
+    assert got == pytest.approx(reference(components, eps, support or WHOLE_LINE), abs=1e-9)
     assert all(0.0 <= d <= 1.0 for d in got.values())
     assert sum(got.values()) == pytest.approx(1.0)
-    negated = point_degrees(mixture(*[(w, -mu, sd) for w, mu, sd in components]), eps)
+    flipped = None if support is None else (-support[1], -support[0])
+    negated = point_degrees(mixture(*[(w, -mu, sd) for w, mu, sd in components]), eps, flipped)
     assert negated["before"] == pytest.approx(got["after"], abs=1e-12)
     assert negated["after"] == pytest.approx(got["before"], abs=1e-12)
 
 
+# Observations far beyond every component: the support cuts nothing off that counts.
+FAR: Support = (-50.0, 50.0)
+
+
 def pair_of(mixtures: dict[Keypoints, Mixture]) -> PairModel:
-    samples = {k: np.zeros(3) for k in KEYPOINTS}
+    samples = {k: np.array(FAR) for k in KEYPOINTS}
     return PairModel("a", "b", samples, mixtures)
 
 
 def direct_min(pair: PairModel, r: Relation, eps: float) -> float:
-    points = {k: reference(_triples(pair.mixtures[k]), eps) for k in KEYPOINTS}
+    points = {k: reference(_triples(pair.mixtures[k]), eps, FAR) for k in KEYPOINTS}
     return min(points[k][c] for k, c in zip(KEYPOINTS, CONDITIONS[r], strict=True))
 
 
@@ -172,10 +241,10 @@ def test_allen_degrees_of_a_hand_made_overlap() -> None:
         "ee": mixture((1.0, -1.0, 0.5)),
     }
     got = allen_degrees(pair_of(one), 0.1)
-    es_after = 0.8 * (1.0 - phi((0.1 - 0.5) / 0.5))
+    es_after = 0.8 * (1.0 - phi((0.1 - 0.5) / 0.5)) + 0.2 * (1.0 - phi(1.0))
     assert es_after < phi(1.8)  # es is the weakest condition of overlaps
     assert got["overlaps"] == pytest.approx(es_after, abs=1e-12)
-    es_equals = 1.0 - es_after - 0.8 * phi((-0.1 - 0.5) / 0.5)
+    es_equals = 1.0 - es_after - 0.8 * phi((-0.1 - 0.5) / 0.5) - 0.2 * phi(-1.0)
     assert got["meets"] == pytest.approx(min(es_equals, phi(1.8)), abs=1e-12)
     assert got["after"] == pytest.approx(1.0 - phi((0.1 + 3.0) / 0.5), abs=1e-12)
 

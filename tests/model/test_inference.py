@@ -396,14 +396,14 @@ def test_subtasks_are_components_of_non_separating_sttcs_with_precedences() -> N
         STTC("cut", "before", "hold knife", 0.1),  # inside one subtask: no precedence
     ]
     actions = ["cut", "hold board", "hold bowl", "hold knife", "idle", "pour", "stir", "wipe"]
-    subtasks, precedences = find_subtasks(actions, sttcs)
-    assert subtasks == (
+    partition = find_subtasks(actions, sttcs)
+    assert partition.subtasks == (
         ("cut", "hold board", "hold knife", "wipe"),
         ("hold bowl", "pour"),
         ("idle",),
         ("stir",),
     )
-    assert precedences == ((0, 1), (1, 3))
+    assert partition.precedences == ((0, 1), (1, 3))
 
 
 # --- SSTTCs ----------------------------------------------------------------------------

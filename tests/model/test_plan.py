@@ -53,14 +53,14 @@ def task_model(
     """A model of ``durations``' actions; subtasks as inference finds them."""
     actions = tuple(sorted(durations))
     sttcs = tuple(sttcs)
-    subtasks, precedences = find_subtasks(actions, sttcs)
+    partition = find_subtasks(actions, sttcs)
     return TaskConstraints(
         actions=actions,
         relations=(),
         sttcs=sttcs,
         dropped=(),
-        subtasks=subtasks,
-        subtask_precedences=precedences,
+        subtasks=partition.subtasks,
+        subtask_precedences=partition.precedences,
         ssttcs=tuple(ssttcs),
         durations=dict(durations),
         parameters={"epsilon": EPS},

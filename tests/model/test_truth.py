@@ -201,8 +201,10 @@ def test_every_true_relation_of_a_task_with_a_bimanual_action_holds_in_every_dem
         [
             action("grasp", "both", 1.0),
             action("lift", "both", 0.8),
-            action("a", "left", subtask="t"),
-            action("b", "right", 2.0, subtask="t"),
+            # One subtask: b starts as lift ends in 97 % of the demonstrations, which
+            # ties them together for a learner.
+            action("a", "left"),
+            action("b", "right", 2.0),
         ],
         [
             constraint("grasp", "meets", "lift"),
@@ -334,7 +336,7 @@ def test_subtasks_done_in_either_order_have_no_precedence() -> None:
 
 def test_a_subtask_whose_actions_only_a_before_links_is_a_spec_error() -> None:
     spec = make_spec([action("a", "left"), action("b", "right")], [constraint("a", "before", "b")])
-    with pytest.raises(SpecError, match=r"subtask 's' is not one component .* 'a' is linked"):
+    with pytest.raises(SpecError, match=r"subtask 's' is not one component .* falls apart into a \| b"):
         truth_of(spec)
 
 
@@ -343,7 +345,7 @@ def test_two_subtasks_joined_by_a_meets_are_a_spec_error() -> None:
         [action("a", "left"), action("b", "right", subtask="t")],
         [constraint("a", "meets", "b")],
     )
-    with pytest.raises(SpecError, match=r"subtask 's' .* linked to exactly \['a', 'b'\]"):
+    with pytest.raises(SpecError, match=r"subtasks 's', 't' are tied together .*: a, b form one component"):
         truth_of(spec)
 
 
