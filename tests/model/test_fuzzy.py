@@ -133,7 +133,7 @@ def test_the_support_cuts_and_renormalises_each_component() -> None:
 @pytest.mark.parametrize(
     ("value", "relation"), [(-0.5, "before"), (0.05, "equals"), (2.0, "after")]
 )
-def test_one_observed_value_is_a_point_mass_there(value: float, relation: str) -> None:
+def test_one_observed_value_is_a_point_mass_there(value: float, relation: PointRelation) -> None:
     got = point_degrees(mixture((1.0, value, 0.0136)), 0.1, (value, value))
     assert got[relation] == 1.0
     assert sum(got.values()) == 1.0

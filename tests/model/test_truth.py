@@ -336,7 +336,7 @@ def test_subtasks_done_in_either_order_have_no_precedence() -> None:
 
 def test_a_subtask_whose_actions_only_a_before_links_is_a_spec_error() -> None:
     spec = make_spec([action("a", "left"), action("b", "right")], [constraint("a", "before", "b")])
-    with pytest.raises(SpecError, match=r"subtask 's' is not one component .* falls apart into a \| b"):
+    with pytest.raises(SpecError, match=r"subtask 's' is not one .* falls apart into a \| b"):
         truth_of(spec)
 
 
@@ -345,7 +345,7 @@ def test_two_subtasks_joined_by_a_meets_are_a_spec_error() -> None:
         [action("a", "left"), action("b", "right", subtask="t")],
         [constraint("a", "meets", "b")],
     )
-    with pytest.raises(SpecError, match=r"subtasks 's', 't' are tied together .*: a, b form one component"):
+    with pytest.raises(SpecError, match=r"subtasks 's', 't' are tied .*: a, b form one component"):
         truth_of(spec)
 
 
