@@ -5,6 +5,9 @@ Two kinds of data:
 * ``pouring/``, ``muesli/``, ``motor_disassembly/``: the synthetic benchmarks, made by
   ``ttm-pipe synth`` from ``specs/*.toml`` (seed 0, the spec's number of
   demonstrations) in the MCAP format and one other each, with their ``truth.json``;
+* ``noisy/<name>_sigma<s>/``: the same benchmarks labelled as people label video, with
+  annotation noise (boundary sigma s = 0.05, 0.1, 0.2 and 0.3 s, each hand's lag s / 2),
+  in CSV, at least 60 demonstrations each;
 * ``formats/``: a reader conformance set, written here by hand. A few demonstrations
   of a bimanual pouring task, each in every format ``ttm-pipe extract`` reads: the left
   hand approaches, lifts and holds a cup while the right hand approaches, lifts and
@@ -27,6 +30,7 @@ from pathlib import Path
 
 from pipeline.io import writers
 from pipeline.io.messages import NS_PER_S
+from pipeline.io.taskspec import read_task_spec
 from pipeline.model.actions import Observation
 from pipeline.stages.synth import RecordingFormat, SynthOptions, synth
 
@@ -104,6 +108,39 @@ def write_benchmarks(out: Path) -> None:
         print(f"wrote the {name} benchmark in mcap and {other} to {out / name}")
 
 
+# Boundary noise (s) of the noisy benchmarks; each hand's labels also lag by half as much.
+NOISE_LEVELS = (0.05, 0.1, 0.2, 0.3)
+LEAST_DEMOS = 60  # the noisy benchmarks' targets are for 60 demonstrations or more
+
+
+def noisy_spec(spec: str, sigma: float) -> str:
+    """The spec text with annotation noise of boundary ``sigma`` added to its [noise]."""
+    head, table, rest = spec.partition("[noise]\n")
+    if not table:
+        msg = "a bundled spec without a [noise] table"
+        raise ValueError(msg)
+    noise = f"boundary = {sigma:g}\noffset = {sigma / 2:g}\n"
+    return f"{head}{table}{noise}{rest}"
+
+
+def write_noisy(out: Path) -> None:
+    """Synthesise every benchmark at every noise level into ``out/noisy/``."""
+    root = out / "noisy"
+    if root.exists():
+        shutil.rmtree(root)
+    for name in BENCHMARKS:
+        base = (HERE / "specs" / f"{name}.toml").read_text(encoding="utf-8")
+        for sigma in NOISE_LEVELS:
+            folder = root / f"{name}_sigma{sigma:g}"
+            folder.mkdir(parents=True)
+            spec = folder / "noisy.toml"
+            spec.write_text(noisy_spec(base, sigma), encoding="utf-8")
+            demos = max(LEAST_DEMOS, read_task_spec(spec).demos)
+            synth(spec, folder, SynthOptions(format="csv", demos=demos))
+            spec.unlink()  # synth keeps its copy as spec.toml
+            print(f"wrote {name} with boundary noise {sigma:g} s to {folder}")
+
+
 def write_formats(root: Path) -> None:
     """Write ``root/<format>/`` for every format extract reads."""
     if root.exists():
@@ -162,13 +199,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=HERE)
     parser.add_argument(
-        "--only", choices=["formats", "benchmarks"], help="write one kind of data only"
+        "--only", choices=["formats", "benchmarks", "noisy"], help="write one kind of data only"
     )
     args = parser.parse_args()
-    if args.only != "benchmarks":
+    if args.only in {None, "formats"}:
         write_formats(args.out / "formats")
-    if args.only != "formats":
+    if args.only in {None, "benchmarks"}:
         write_benchmarks(args.out)
+    if args.only in {None, "noisy"}:
+        write_noisy(args.out)
 
 
 if __name__ == "__main__":
