@@ -11,7 +11,9 @@ Both take the evaluation table (one row per scenario, step and method; the colum
   one panel per dataset (the paper's comparison of its two datasets).
 
 :func:`parameter_sweep_figure` draws the final figures of several evaluations that
-differ in one parameter (``ttm-pipe evaluate --sweep``) against that parameter.
+differ in one parameter (``ttm-pipe evaluate --sweep``) against that parameter;
+:func:`noise_sweep_figure` those of evaluations of one task at several annotation-noise
+levels (``ttm-pipe evaluation-report``) against the boundary sigma, one row per task.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ __all__ = [
     "correct_scenarios_figure",
     "curve_statistics",
     "learning_curve_figure",
+    "noise_sweep_figure",
     "parameter_sweep_figure",
 ]
 
@@ -157,4 +160,55 @@ def parameter_sweep_figure(table: pd.DataFrame, parameter: str, title: str) -> F
         ax.set_xlabel(parameter)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="lower right")
+    return figure
+
+
+def noise_sweep_figure(table: pd.DataFrame) -> Figure:
+    """Final precision, recall and correct scenarios against the boundary sigma, per task.
+
+    ``table`` has one row per evaluation and method, with the columns task, boundary
+    (the std of the truth's boundary noise, seconds), method, demos, scenarios,
+    precision_mean, precision_std, recall_mean, recall_std and correct_share (percent of
+    the scenarios), all at each evaluation's last step. One row of panels per task,
+    sorted: precision with a band of one std, recall with one, and the share of correct
+    learning scenarios; both methods on each, in the colours of
+    :func:`learning_curve_figure` and :func:`correct_scenarios_figure`. A dot marks each
+    evaluation.
+    """
+    tasks = sorted(str(t) for t in table["task"].unique())
+    figure = Figure(figsize=(15.6, 3.8 * max(1, len(tasks))), layout="constrained")
+    axes = figure.subplots(max(1, len(tasks)), 3, squeeze=False)
+    for (precision, recall, correct), task in zip(axes, tasks, strict=False):
+        rows_of_task = table[table["task"] == task]
+        for method, unsorted in rows_of_task.groupby("method", sort=True):
+            rows = unsorted.sort_values("boundary", kind="stable")
+            style = f"{_STYLE.get(str(method), ':')}o"
+            label = _LABEL.get(str(method), str(method))
+            for ax, metric in ((precision, "precision"), (recall, "recall")):
+                mean, std = rows[f"{metric}_mean"], rows[f"{metric}_std"]
+                colour = _COLOUR[metric]
+                ax.plot(rows["boundary"], mean, style, color=colour, markersize=3, label=label)
+                ax.fill_between(rows["boundary"], mean - std, mean + std, color=colour, alpha=0.12)
+            correct.plot(
+                rows["boundary"],
+                rows["correct_share"],
+                style,
+                color="tab:green" if method == "apkm" else "tab:gray",
+                markersize=3,
+                label=label,
+            )
+        steps = sorted({int(s) for s in rows_of_task["demos"]})
+        after = f"after {steps[0]}" if len(steps) == 1 else f"after {steps[0]}-{steps[-1]}"
+        precision.set_title(
+            f"{task}: precision {after} demonstrations (band: one std)", fontsize=9
+        )
+        recall.set_title(f"{task}: recall {after} demonstrations (band: one std)", fontsize=9)
+        correct.set_title(f"{task}: correct learning scenarios (%)", fontsize=9)
+        for ax in (precision, recall):
+            ax.set_ylim(0, 1.05)
+        correct.set_ylim(0, 105)
+        for ax in (precision, recall, correct):
+            ax.set_xlabel("boundary sigma (s)")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="lower left")
     return figure

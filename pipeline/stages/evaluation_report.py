@@ -11,17 +11,22 @@ writes into an output folder:
   of demonstrations, one panel per dataset
   (:func:`~pipeline.plots.evaluation.correct_scenarios_figure`);
 - ``summary.csv``: the final figures (:func:`final_figures`) of every dataset;
+- a noise sweep, when evaluations of one task were made at two or more annotation-noise
+  levels (:func:`noise_sweep`): ``noise_sweep.csv``, each evaluation's last step against
+  its truth's boundary sigma, and ``noise_sweep.png`` and ``.svg``
+  (:func:`~pipeline.plots.evaluation.noise_sweep_figure`); none of them otherwise;
 - ``report.html``, last: one self-contained page with each run's inputs and parameters,
-  the figures as PNG data URIs and the table of final figures.
+  the figures as PNG data URIs, the table of final figures and that of the noise sweep.
 
 A dataset is named by the truth's task that ``evaluation.json`` records, else by its
-folder; datasets of the same name are told apart by their folders. The same inputs give
-the same bytes (:mod:`pipeline.stages.htmlreport`).
+folder; datasets of the same name (the noise levels of one task among them) are told
+apart by their folders. The same inputs give the same bytes
+(:mod:`pipeline.stages.htmlreport`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -30,16 +35,20 @@ import pandas as pd
 
 from pipeline.errors import InputError
 from pipeline.io.atomic import atomic_output
+from pipeline.io.digest import sha256_of
 from pipeline.io.evaluation import (
     RUN_FILE,
     TABLE_FILE,
     read_evaluation_run,
     read_evaluation_table,
 )
+from pipeline.io.files import locate_recorded
+from pipeline.io.truth import read_truth
 from pipeline.plots.evaluation import (
     correct_scenarios_figure,
     curve_statistics,
     learning_curve_figure,
+    noise_sweep_figure,
 )
 from pipeline.stages.htmlreport import (
     escape,
@@ -54,13 +63,17 @@ from pipeline.stages.htmlreport import (
 )
 
 __all__ = [
+    "NOISE_SWEEP_FILE",
     "REPORT_FILE",
     "SUMMARY_FILE",
     "SUMMARY_STEPS",
     "EvaluationReportResult",
     "EvaluationRun",
+    "NoiseLevel",
     "evaluation_report",
     "final_figures",
+    "noise_level",
+    "noise_sweep",
     "read_evaluation_folder",
     "summary_steps",
 ]
@@ -70,6 +83,8 @@ SUMMARY_STEPS: Final = (1, 5, 10, 20, 50)
 
 SUMMARY_FILE: Final = "summary.csv"
 REPORT_FILE: Final = "report.html"
+NOISE_SWEEP_FILE: Final = "noise_sweep.csv"
+_NOISE_SWEEP_STEM: Final = "noise_sweep"
 _COLUMNS: Final = (
     "dataset",
     "method",
@@ -82,6 +97,18 @@ _COLUMNS: Final = (
     "correct",
     "fp",
     "entailed_fp",
+)
+_NOISE_COLUMNS: Final = (
+    "task",
+    "boundary",
+    "method",
+    "demos",
+    "scenarios",
+    "precision_mean",
+    "precision_std",
+    "recall_mean",
+    "recall_std",
+    "correct_share",
 )
 
 
@@ -107,6 +134,20 @@ class EvaluationRun:
 
 
 @dataclass(frozen=True, slots=True)
+class NoiseLevel:
+    """The annotation noise an evaluation's truth was made with.
+
+    Attributes:
+        task: The truth's task.
+        boundary: The truth's ``parameters.noise.boundary``: the std (s) of the moves of
+            the labels' boundaries; 0.0 for a truth that records no noise.
+    """
+
+    task: str
+    boundary: float
+
+
+@dataclass(frozen=True, slots=True)
 class EvaluationReportResult:
     """What an evaluation report wrote.
 
@@ -116,6 +157,8 @@ class EvaluationReportResult:
         figures: The PNG and SVG files, in the order the report shows them.
         datasets: The datasets' names, in the order of the runs given.
         final: The rows of ``summary.csv`` (:func:`final_figures`, with ``dataset``).
+        noise_sweep: ``noise_sweep.csv``; ``None`` when no task has two noise levels.
+        sweep: Its rows (:func:`noise_sweep`); ``None`` with it.
     """
 
     html: Path
@@ -123,6 +166,8 @@ class EvaluationReportResult:
     figures: tuple[Path, ...]
     datasets: tuple[str, ...]
     final: pd.DataFrame
+    noise_sweep: Path | None = None
+    sweep: pd.DataFrame | None = None
 
 
 def read_evaluation_folder(folder: Path) -> EvaluationRun:
@@ -189,6 +234,71 @@ def final_figures(scores: pd.DataFrame) -> pd.DataFrame:
     merged = merged[merged["step"].isin(steps)].reset_index(drop=True)
     merged[["fp", "entailed_fp"]] = merged[["fp", "entailed_fp"]].astype(int)
     return merged[list(_COLUMNS[1:])]
+
+
+def noise_level(run: EvaluationRun) -> NoiseLevel | None:
+    """The noise level of an evaluation: its truth's task and boundary sigma.
+
+    The truth is the file ``evaluation.json`` records, its path taken from the working
+    folder, else (relative) from the evaluation's folder. A truth missing at both, or
+    changed since the evaluation (its sha256 differs), gives no noise level: it need
+    not be the one evaluated against.
+
+    Raises:
+        InputError: The truth is unreadable, or its ``parameters.noise.boundary`` is not
+            a number.
+    """
+    recorded = run.run["truth"]
+    path = locate_recorded(str(recorded["path"]), run.folder / RUN_FILE)
+    if path is None or not path.is_file() or sha256_of(path) != recorded["sha256"]:
+        return None
+    truth = read_truth(path)
+    noise = truth.parameters.get("noise")
+    boundary = noise.get("boundary", 0.0) if isinstance(noise, Mapping) else 0.0
+    if isinstance(boundary, bool) or not isinstance(boundary, int | float):
+        reason = f"parameters.noise.boundary is {boundary!r}, not a number of seconds"
+        raise InputError(path, reason)
+    return NoiseLevel(truth.task, float(boundary))
+
+
+def _last_step(scores: pd.DataFrame) -> pd.DataFrame:
+    """Per method, the figures of the last step (:func:`curve_statistics`)."""
+    stats = curve_statistics(scores[scores["step"] == scores["step"].max()])
+    return stats.assign(correct_share=100.0 * stats["correct"] / stats["scenarios"])
+
+
+def noise_sweep(runs: Sequence[EvaluationRun]) -> pd.DataFrame:
+    """The noise sweeps of the tasks evaluated at two or more boundary sigmas.
+
+    One row per such evaluation (:func:`noise_level`) and method, at the evaluation's
+    last step, sorted by task and boundary (evaluations of one task and sigma in the
+    order given), then method. Columns: task, boundary (s), method, demos (the last step),
+    scenarios, precision_mean, precision_std, recall_mean, recall_std (over the
+    scenarios, ddof 0, as :func:`~pipeline.plots.evaluation.curve_statistics`) and
+    correct_share (percent of the scenarios that are correct learning scenarios).
+    Empty when no task has two sigmas; one evaluation reads no truth.
+
+    Raises:
+        InputError: As :func:`noise_level`.
+    """
+    levels = [noise_level(r) for r in runs] if len(runs) > 1 else []
+    sigmas: dict[str, set[float]] = {}
+    for level in levels:
+        if level is not None:
+            sigmas.setdefault(level.task, set()).add(level.boundary)
+    swept = sorted(
+        ((level.task, level.boundary, i) for i, level in enumerate(levels) if level is not None),
+        key=lambda item: (item[0], item[1]),
+    )
+    parts = [
+        _last_step(runs[i].table).assign(task=task, boundary=boundary)
+        for task, boundary, i in swept
+        if len(sigmas[task]) > 1
+    ]
+    if not parts:
+        return pd.DataFrame(columns=list(_NOISE_COLUMNS))
+    rows = pd.concat(parts, ignore_index=True).rename(columns={"step": "demos"})
+    return rows[list(_NOISE_COLUMNS)]
 
 
 def _names(runs: Sequence[EvaluationRun]) -> list[str]:
@@ -260,8 +370,51 @@ def _final_html(final: pd.DataFrame) -> str:
     return "<h2>Final figures</h2>" + note + table(head, rows)
 
 
+def _noise_html(sweep: pd.DataFrame, png: bytes) -> str:
+    caption = (
+        "Per task: precision and recall (bands: one std) and correct learning scenarios "
+        "after the last demonstration, against the boundary sigma of the truth's "
+        "annotation noise"
+    )
+    rows = [
+        (
+            r["task"],
+            repr(float(r["boundary"])),
+            r["method"],
+            str(r["demos"]),
+            str(r["scenarios"]),
+            f"{num(r['precision_mean'])} ± {num(r['precision_std'])}",
+            f"{num(r['recall_mean'])} ± {num(r['recall_std'])}",
+            f"{r['correct_share']:.1f}",
+        )
+        for r in sweep.to_dict("records")
+    ]
+    head = (
+        "task",
+        "boundary sigma (s)",
+        "method",
+        "demonstrations",
+        "scenarios",
+        "precision (mean ± std)",
+        "recall (mean ± std)",
+        "correct scenarios (%)",
+    )
+    note = (
+        "<p>Each evaluation of a task evaluated at two or more boundary sigmas (its "
+        "truth's <code>parameters.noise.boundary</code>; 0 for a truth that records no "
+        "noise), after its last demonstration (std: over the scenarios, ddof 0). "
+        "Evaluations whose truth is not found, or has changed since (sha256), have no "
+        "noise level and are left out.</p>"
+    )
+    section = figures_html([(f"{_NOISE_SWEEP_STEM}.png", caption, png)], "Noise sweep")
+    return section + note + table(head, rows)
+
+
 def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationReportResult:
     """Write the figures, ``summary.csv`` and ``report.html`` of evaluations.
+
+    With evaluations of a task at two or more noise levels, also ``noise_sweep.csv``,
+    ``noise_sweep.png`` and ``noise_sweep.svg`` (:func:`noise_sweep`).
 
     Args:
         runs: Output folders of ``ttm-pipe evaluate``, one dataset each (at least one).
@@ -269,7 +422,8 @@ def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationRepor
             other files in it are kept.
 
     Raises:
-        InputError: A folder holds no finished evaluation, or its files are unreadable.
+        InputError: A folder holds no finished evaluation, or its files (or a truth's
+            noise, :func:`noise_level`) are unreadable.
         ValueError: ``runs`` is empty (a bug of the caller).
         OutputError: A file cannot be written.
     """
@@ -294,9 +448,17 @@ def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationRepor
         [final_figures(scores).assign(dataset=name) for name, scores in tables.items()],
         ignore_index=True,
     )[list(_COLUMNS)]
+    sweep = noise_sweep(read)
+    noise: tuple[bytes, bytes] | None = None  # PNG, SVG
+    if len(sweep):
+        figure = noise_sweep_figure(sweep)
+        noise = (png_bytes(figure), svg_bytes(figure))
 
     written: list[Path] = []
-    for stem, _, png, svg in pictures:
+    shown = [(stem, png, svg) for stem, _, png, svg in pictures]
+    if noise is not None:
+        shown.append((_NOISE_SWEEP_STEM, *noise))
+    for stem, png, svg in shown:
         for suffix, data in ((".png", png), (".svg", svg)):
             with atomic_output(output_dir / f"{stem}{suffix}") as tmp:
                 tmp.write_bytes(data)
@@ -304,11 +466,19 @@ def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationRepor
     summary = output_dir / SUMMARY_FILE
     with atomic_output(summary) as tmp:
         final.to_csv(tmp, index=False, float_format="%.6f", lineterminator="\n")
+    sweep_file = None
+    if noise is not None:
+        sweep_file = output_dir / NOISE_SWEEP_FILE
+        # the sigma as recorded (0.05, not 0.050000); the figures to 6 decimals
+        text = sweep.assign(boundary=[repr(float(b)) for b in sweep["boundary"]])
+        with atomic_output(sweep_file) as tmp:
+            text.to_csv(tmp, index=False, float_format="%.6f", lineterminator="\n")
     sections = [
         "<h1>Learning scenarios</h1>",
         *(_inputs_html(name, run) for name, run in zip(names, read, strict=True)),
         figures_html([(f"{s}.png", c, png) for s, c, png, _ in pictures], "Figures"),
         _final_html(final),
+        *([_noise_html(sweep, noise[0])] if noise is not None else []),
     ]
     html = output_dir / REPORT_FILE
     with atomic_output(html) as tmp:  # last: the set is complete
@@ -319,4 +489,6 @@ def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationRepor
         figures=tuple(written),
         datasets=tuple(names),
         final=final,
+        noise_sweep=sweep_file,
+        sweep=sweep if sweep_file is not None else None,
     )

@@ -31,6 +31,7 @@ from pipeline.io.apkm import read_apkm
 from pipeline.io.atomic import atomic_output
 from pipeline.io.constraints import read_constraints
 from pipeline.io.digest import sha256_of
+from pipeline.io.files import locate_recorded
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
 from pipeline.model.apkm import APKM
@@ -80,16 +81,6 @@ class ReportResult:
     score: Score | None
 
 
-def _locate(recorded: str, referrer: Path) -> Path | None:
-    """Find a recorded input path: as given (from the cwd), else beside ``referrer``."""
-    path = Path(recorded)
-    if path.exists():
-        return path
-    if not path.is_absolute() and (beside := referrer.parent / path).exists():
-        return beside
-    return None
-
-
 @dataclass
 class _Inputs:
     """What the stage found by following the recorded inputs."""
@@ -101,7 +92,7 @@ class _Inputs:
 
     def follow(self, referrer: Path, ref: Mapping[str, Any], kind: str) -> Path | None:
         """Locate the input ``ref`` of ``referrer``; note a missing or changed one."""
-        path = _locate(str(ref.get("path", "")), referrer)
+        path = locate_recorded(str(ref.get("path", "")), referrer)
         if path is None:
             self.notes.append(
                 f"the {kind} is not found: {referrer} records {ref.get('path')!r} (looked "
@@ -232,10 +223,24 @@ def _structure_html(model: TaskConstraints) -> str:
         (a, str(d.n), *(num(x) for x in (d.mean, d.std, d.min, d.max)))
         for a, d in sorted(model.durations.items())
     ]
+    merged = [
+        (
+            " | ".join(", ".join(part) for part in m.parts),
+            "; ".join(f"{a1} {r} {a2}" for a1, r, a2 in m.because),
+        )
+        for m in model.merged_subtasks
+    ]
     return (
         f"<h2>Subtasks ({len(model.subtasks)})</h2>"
         + table(("subtask", "actions"), subtasks)
         + (table(("subtask", "", "subtask"), order) if order else "<p>No precedences.</p>")
+        + (
+            "<p>Merged into one subtask, because the before-STTCs ordered them both ways "
+            "(so that the precedences form no cycle):</p>"
+            + table(("parts", "ordered both ways by"), merged)
+            if merged
+            else ""
+        )
         + f"<h2>SSTTCs ({len(model.ssttcs)})</h2>"
         + table(("a1", "relation", "a2", "keypoints", "mean ± std [s]", "weight", "n"), ssttcs)
         + "<h2>Durations [s]</h2>"
@@ -355,6 +360,7 @@ def _metrics(
             "dropped": len(model.dropped),
             "subtasks": len(model.subtasks),
             "subtask_precedences": len(model.subtask_precedences),
+            "merged_subtasks": len(model.merged_subtasks),
             "ssttcs": len(model.ssttcs),
         },
     }

@@ -1,8 +1,10 @@
 """The evaluation's report: figures, summary.csv and report.html of evaluate's folders.
 
 The evaluations are small real ones (pouring, the planner's demonstrations of
-``test_evaluate``): three scenarios of six demonstrations, and a second of other seeds.
-Their final figures are recomputed here from ``evaluation.parquet`` with pandas.
+``test_evaluate``): three scenarios of six demonstrations, a second of other seeds, and
+a third against a truth made with annotation noise of boundary sigma 0.05 s (that of the
+bundled truth is 0). Their final figures and the noise sweep are recomputed here from
+``evaluation.parquet`` with pandas.
 """
 
 from __future__ import annotations
@@ -23,11 +25,20 @@ from test_evaluate import TRUTH, write_keypoints, write_labels
 from typer.testing import Result
 
 from pipeline.errors import InputError
+from pipeline.io.digest import sha256_of
 from pipeline.stages.evaluate import EvaluateOptions, evaluate
-from pipeline.stages.evaluation_report import evaluation_report
+from pipeline.stages.evaluation_report import (
+    EvaluationRun,
+    NoiseLevel,
+    evaluation_report,
+    noise_level,
+    noise_sweep,
+    read_evaluation_folder,
+)
 
 Cli = Callable[..., Result]
 
+NOISE_FILES = ["noise_sweep.csv", "noise_sweep.png", "noise_sweep.svg"]
 FIGURES = [
     "correct_scenarios.png",
     "correct_scenarios.svg",
@@ -58,6 +69,58 @@ def other(keypoints: Path) -> Path:
     options = EvaluateOptions(scenarios=2, demos=4, seed=7)
     evaluate(keypoints, TRUTH, out, options, jobs=1, show_progress=False)
     return out
+
+
+def write_noisy_truth(path: Path, boundary: float) -> Path:
+    """Write the bundled truth at ``path``, as made with boundary noise of ``boundary`` s."""
+    doc = json.loads(TRUTH.read_text(encoding="utf-8"))
+    doc["parameters"]["noise"] = {
+        "jitter": 0.0,
+        "fps": 30.0,
+        "boundary": boundary,
+        "offset": 0.0,
+        "split": 0.0,
+        "merge": 0.0,
+        "merge_below": 0.5,
+        "missed": 0.0,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def noisy(keypoints: Path) -> Path:
+    """An evaluation of 2 scenarios x 4 demonstrations against a truth of sigma 0.05 s."""
+    truth = write_noisy_truth(keypoints.parent / "noisy_truth" / "truth.json", 0.05)
+    out = keypoints.parent / "noisy"
+    options = EvaluateOptions(scenarios=2, demos=4, seed=5)
+    evaluate(keypoints, truth, out, options, jobs=1, show_progress=False)
+    return out
+
+
+def expected_sweep(folders: dict[float, Path]) -> pd.DataFrame:
+    """The noise sweep, from the tables by hand: each one's last step, per sigma."""
+    rows = []
+    for boundary, folder in sorted(folders.items()):
+        table = pd.read_parquet(folder / "evaluation.parquet")
+        last = table[table["step"] == table["step"].max()]
+        for method, group in last.groupby("method"):
+            rows.append(
+                {
+                    "task": "pouring",
+                    "boundary": boundary,
+                    "method": method,
+                    "demos": last["step"].max(),
+                    "scenarios": group["scenario"].nunique(),
+                    "precision_mean": group["precision"].mean(),
+                    "precision_std": np.std(group["precision"].to_numpy()),
+                    "recall_mean": group["recall"].mean(),
+                    "recall_std": np.std(group["recall"].to_numpy()),
+                    "correct_share": 100 * group["correct"].sum() / len(group),
+                }
+            )
+    return pd.DataFrame(rows)
 
 
 def expected_rows(folder: Path) -> pd.DataFrame:
@@ -155,7 +218,7 @@ def png_width(path: Path) -> int:
     return width
 
 
-def test_two_evaluations_give_two_panels_of_correct_scenarios(
+def test_two_evaluations_give_two_panels_of_correct_scenarios_and_no_noise_sweep(
     cli: Cli, evaluation: Path, other: Path, tmp_path: Path
 ) -> None:
     out = tmp_path / "both"
@@ -182,6 +245,9 @@ def test_two_evaluations_give_two_panels_of_correct_scenarios(
     assert summary.groupby("dataset")["step"].max().to_dict() == {"ev": 6, "other": 4}
     page = (out / "report.html").read_text(encoding="utf-8")
     assert len(re.findall(r'src="data:image/png;base64,', page)) == 3
+    # Both truths are the bundled one: a single noise level of pouring, so no sweep.
+    assert not any((out / name).exists() for name in NOISE_FILES)
+    assert "Noise sweep" not in page
 
 
 def test_without_a_recorded_task_the_folder_names_the_dataset(
@@ -239,3 +305,119 @@ def test_a_missing_folder_and_a_foreign_table_are_input_errors(
     with pytest.raises(InputError, match="holds the scores of another evaluation"):
         evaluation_report([mixed], tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_two_noise_levels_of_a_task_give_a_noise_sweep(
+    evaluation: Path, noisy: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "out"
+    result = evaluation_report([noisy, evaluation], out)
+    # Both are pouring: the folders keep their learning curves apart.
+    assert result.datasets == ("noisy", "ev")
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [
+            "report.html",
+            "summary.csv",
+            *NOISE_FILES,
+            "correct_scenarios.png",
+            "correct_scenarios.svg",
+            "learning_curve_ev.png",
+            "learning_curve_ev.svg",
+            "learning_curve_noisy.png",
+            "learning_curve_noisy.svg",
+        ]
+    )
+    assert [p.name for p in result.figures[-2:]] == NOISE_FILES[1:]
+    assert result.noise_sweep == out / "noise_sweep.csv"
+    expected = expected_sweep({0.0: evaluation, 0.05: noisy})
+    assert len(expected) == 4
+    got = pd.read_csv(out / "noise_sweep.csv")
+    assert list(got.columns) == list(expected.columns)
+    for column in ("task", "boundary", "method", "demos", "scenarios"):
+        assert got[column].tolist() == expected[column].tolist(), column
+    for column in expected.columns[5:]:
+        assert got[column].to_numpy() == pytest.approx(expected[column].to_numpy(), abs=1e-6)
+    assert (out / "noise_sweep.png").read_bytes().startswith(b"\x89PNG")
+    svg = (out / "noise_sweep.svg").read_text(encoding="utf-8")
+    assert "<!-- pouring: precision after 4-6 demonstrations (band: one std) -->" in svg
+    assert "<!-- pouring: correct learning scenarios (%) -->" in svg
+
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert page.index("<h2>Final figures</h2>") < page.index("<h2>Noise sweep</h2>")
+    sources = re.findall(r'src="data:image/png;base64,([^"]*)"', page)
+    assert base64.b64decode(sources[-1]) == (out / "noise_sweep.png").read_bytes()
+    for r in expected.to_dict("records"):
+        cells = [
+            "<td>pouring</td>",
+            f'<td class="num">{r["boundary"]!r}</td><td>{r["method"]}</td>',
+            f'<td class="num">{r["demos"]}</td><td class="num">{r["scenarios"]}</td>',
+            f'<td class="num">{r["precision_mean"]:.3f} ± {r["precision_std"]:.3f}</td>',
+            f'<td class="num">{r["recall_mean"]:.3f} ± {r["recall_std"]:.3f}</td>',
+            f'<td class="num">{r["correct_share"]:.1f}</td>',
+        ]
+        assert f"<tr>{''.join(cells)}</tr>" in page
+
+
+def test_a_truth_is_found_beside_its_evaluation_and_only_as_evaluated(
+    evaluation: Path, noisy: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)  # a working folder that holds no truth
+    truth = Path(json.loads((noisy / "evaluation.json").read_text())["truth"]["path"])
+
+    def copy(name: str, recorded: str) -> EvaluationRun:
+        folder = tmp_path / name
+        shutil.copytree(noisy, folder)
+        run = json.loads((folder / "evaluation.json").read_text())
+        run["truth"]["path"] = recorded  # the key holds the digest only: the table fits
+        (folder / "evaluation.json").write_text(json.dumps(run))
+        return read_evaluation_folder(folder)
+
+    beside = copy("beside", "truth.json")
+    shutil.copyfile(truth, beside.folder / "truth.json")
+    missing = copy("missing", "nowhere/truth.json")
+    changed = copy("changed", "truth.json")
+    write_noisy_truth(changed.folder / "truth.json", 0.1)  # not the truth evaluated against
+    assert noise_level(beside) == NoiseLevel("pouring", 0.05)
+    assert noise_level(missing) is None
+    assert noise_level(changed) is None
+    runs = [read_evaluation_folder(evaluation), beside, missing, changed]
+    sweep = noise_sweep(runs)
+    assert sweep[["boundary", "scenarios"]].drop_duplicates().to_numpy().tolist() == [
+        [0.0, 3],
+        [0.05, 2],
+    ]
+    assert noise_sweep([runs[0], missing, changed]).empty  # one level left: no sweep
+
+
+@pytest.mark.parametrize(
+    ("noise", "boundary"),
+    [
+        (None, 0.0),  # a truth of before annotation noise
+        ({"jitter": 0.015}, 0.0),
+        ({"boundary": 0.2, "split": 0.1}, 0.2),
+        ({"boundary": 1}, 1.0),
+    ],
+)
+def test_the_noise_level_is_the_truths_boundary_sigma(
+    tmp_path: Path, noise: dict[str, float] | None, boundary: float
+) -> None:
+    doc = json.loads(TRUTH.read_text(encoding="utf-8"))
+    doc["parameters"].pop("noise", None)
+    if noise is not None:
+        doc["parameters"]["noise"] = noise
+    truth = tmp_path / "truth.json"
+    truth.write_text(json.dumps(doc), encoding="utf-8")
+    recorded = {"path": str(truth), "sha256": sha256_of(truth)}
+    run = EvaluationRun(tmp_path, {"truth": recorded}, pd.DataFrame())
+    assert noise_level(run) == NoiseLevel("pouring", boundary)
+
+
+def test_a_boundary_sigma_that_is_no_number_is_an_input_error(tmp_path: Path) -> None:
+    truth = write_noisy_truth(tmp_path / "truth.json", 0.0)
+    doc = json.loads(truth.read_text(encoding="utf-8"))
+    doc["parameters"]["noise"]["boundary"] = "0.05"
+    truth.write_text(json.dumps(doc), encoding="utf-8")
+    recorded = {"path": str(truth), "sha256": sha256_of(truth)}
+    run = EvaluationRun(tmp_path, {"truth": recorded}, pd.DataFrame())
+    with pytest.raises(InputError, match=r"parameters.noise.boundary is '0.05', not a number"):
+        noise_level(run)
