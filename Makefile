@@ -19,7 +19,8 @@ REPORTS   := $(foreach d,$(DATASETS),build/$(d)/report/report.html)
 PLANS     := $(foreach d,$(DATASETS),build/$(d)/plan.json)
 BENCHMARKS := pouring muesli motor_disassembly
 
-.PHONY: all venv test lint format sample-logs figures sweep bench evaluate fuzz fuzz-cases clean
+.PHONY: all venv test lint format sample-logs figures sweep accuracy bench evaluate evaluate-noisy \
+	fuzz fuzz-cases clean
 .DELETE_ON_ERROR:
 .SECONDEXPANSION:
 
@@ -58,6 +59,18 @@ build/%/report/report.html: build/%/constraints.json
 # The plan of all actions, also as MCAP (to view in Foxglove, or extract) and a picture.
 build/%/plan.json: build/%/constraints.json
 	$(TTM) plan $< -o $@ --mcap build/$*/plan.mcap --timeline build/$*/plan.png
+
+# Both methods on every benchmark, clean and noisy, with all its demonstrations, at the
+# defaults, scored against its truth: the `report:` lines of the README's accuracy tables.
+ACCURACY_SETS = $(BENCHMARKS) $(addprefix noisy/,$(NOISY))
+accuracy: $$(foreach d,$$(ACCURACY_SETS),build/$$(d)/report/report.html \
+		build/$$(d)/symbolic/report/report.html)
+
+build/%/symbolic/constraints.json: build/%/apkm.json
+	$(TTM) infer $< -o $@ --method symbolic
+
+build/%/symbolic/report/report.html: build/%/symbolic/constraints.json
+	$(TTM) report $< -o $(@D) --truth sample_logs/$*/truth.json
 
 build/%/timeline.png: build/%/keypoints.parquet
 	$(TTM) timeline $< -o $@ --count 3 --title "$*: the first 3 demonstrations"
@@ -124,8 +137,27 @@ $(EVALUATION)/muesli/evaluation.parquet: build/muesli/keypoints.parquet
 	$(TTM) evaluate $< --truth sample_logs/muesli/truth.json -o $(@D) \
 		--scenarios 100 --demos 60
 
+# The noisy benchmarks (sample_logs/noisy/, annotation noise of boundary sigma 0.05 ..
+# 0.3 s): NOISY_SCENARIOS learning scenarios each, of every demonstration (at most 100),
+# both methods. Their report holds the noise sweep.
+NOISY := $(patsubst sample_logs/noisy/%/truth.json,%,$(wildcard sample_logs/noisy/*/truth.json))
+NOISY_SCENARIOS ?= 20
+NOISY_EVALUATIONS := $(foreach n,$(NOISY),$(EVALUATION)/noisy/$(n)/evaluation.parquet)
+
+build/noisy/%/keypoints.parquet: $(STAMP) $$(shell find sample_logs/noisy/$$* -type f)
+	$(TTM) extract sample_logs/noisy/$*/csv -o $@
+
+$(EVALUATION)/noisy/%/evaluation.parquet: build/noisy/%/keypoints.parquet
+	$(TTM) evaluate $< --truth sample_logs/noisy/$*/truth.json -o $(@D) \
+		--scenarios $(NOISY_SCENARIOS) --demos 100
+
+$(EVALUATION)/noisy/report.html: $(NOISY_EVALUATIONS)
+	$(TTM) evaluation-report $(foreach n,$(NOISY),$(EVALUATION)/noisy/$(n)) -o $(@D)
+
+evaluate-noisy: $(EVALUATION)/noisy/report.html
+
 $(EVALUATION)/report.html: $(EVALUATION)/motor_disassembly/evaluation.parquet \
-		$(EVALUATION)/muesli/evaluation.parquet
+		$(EVALUATION)/muesli/evaluation.parquet $(EVALUATION)/noisy/report.html
 	$(TTM) evaluation-report $(EVALUATION)/motor_disassembly $(EVALUATION)/muesli -o $(EVALUATION)
 
 # The pictures the README shows, from the bundled benchmarks.

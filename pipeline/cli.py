@@ -594,9 +594,11 @@ def synth_command(
         f"({_count(result.executions, 'valid execution')}) -> {result.recordings}"
     )
     specified = sum(c.kind == "specified" for c in truth.sttcs)
+    hidden = sum(a.kind == "hidden" for a in truth.ambiguous)
     _say(
         f"synth: truth with {specified} specified and {len(truth.sttcs) - specified} entailed "
-        f"STTCs, {_count(len(truth.ambiguous), 'ambiguous pair')}, "
+        f"STTCs, {_count(len(truth.ambiguous), 'ambiguous pair')}"
+        f"{f' ({hidden} true ones the label noise hides)' if hidden else ''}, "
         f"{_count(len(truth.subtasks), 'subtask')}, "
         f"{_count(len(truth.subtask_precedences), 'subtask precedence')} -> {result.truth}"
     )

@@ -138,8 +138,10 @@ def find_partition(
 
     Subtasks ordered both ways are one:
 
-    >>> p = find_partition("abcd", [("a", "meets", "b"), ("c", "meets", "d"),
-    ...                             ("a", "before", "c"), ("d", "before", "b")])
+    >>> p = find_partition(
+    ...     "abcd",
+    ...     [("a", "meets", "b"), ("c", "meets", "d"), ("a", "before", "c"), ("d", "before", "b")],
+    ... )
     >>> p.subtasks, p.precedences, p.merged[0].parts
     ((('a', 'b', 'c', 'd'),), (), (('a', 'b'), ('c', 'd')))
     """
@@ -172,6 +174,4 @@ def find_partition(
             merged.append(Merge(tuple(components[i] for i in members), because))
     subtasks.sort()
     merged.sort(key=lambda m: m.parts)
-    return Partition(
-        tuple(subtasks), subtask_precedences(subtasks, relations), tuple(merged)
-    )
+    return Partition(tuple(subtasks), subtask_precedences(subtasks, relations), tuple(merged))

@@ -362,3 +362,44 @@ def test_normalise_puts_the_smaller_id_first_and_turns_the_relation() -> None:
     for relation in ALLEN_RELATIONS:
         assert normalise("b", relation, "a") == ("a", CONVERSE[relation], "b")
         assert normalise("a", relation, "b") == ("a", relation, "b")
+
+
+# --- label noise ----------------------------------------------------------------------
+
+
+def synchronised(noise: dict[str, float] | None = None) -> TaskSpec:
+    """b starts a across the hands; c follows a on the left, meeting it."""
+    extra: dict[str, object] = {"noise": noise} if noise else {}
+    return make_spec(
+        [action("a", "left", 2.0), action("b", "right", 1.0), action("c", "left")],
+        [constraint("b", "starts", "a"), constraint("a", "meets", "c")],
+        **extra,
+    )
+
+
+def test_a_relation_the_noise_hides_is_ambiguous_with_its_share() -> None:
+    clean = truth_of(synchronised(), n=200)
+    assert ("a", "started_by", "b", "specified") in as_tuples(clean)
+    noisy = truth_of(synchronised({"boundary": 0.2}), n=200)
+    # The starts of two hands, each moved by N(0, 0.2): their difference is within the
+    # 0.1 s margin about 28 % of the time (2 * Phi(0.1 / (0.2 * sqrt 2)) - 1).
+    assert ("a", "b") not in {(c.a1, c.a2) for c in noisy.sttcs}
+    hidden = {(x.a1, x.relation, x.a2): x for x in noisy.ambiguous if x.kind == "hidden"}
+    share = hidden["a", "started_by", "b"].frequency
+    assert 0.15 < share < 0.45
+    # A cut shared by one hand moves once: a meets c is still seen every time.
+    assert ("a", "meets", "c", "specified") in as_tuples(noisy)
+    assert noisy.parameters["noise"]["boundary"] == 0.2
+
+
+def test_a_subtask_the_noise_cuts_apart_is_required_in_its_parts() -> None:
+    # b starts as a ends, on the other hand: under noise that meets is seen in about
+    # 28 % of the demonstrations, and nothing else ties the two.
+    actions = [action("a", "left", 2.0), action("b", "right", 1.0)]
+    constraints = [constraint("a", "meets", "b")]
+    clean = truth_of(make_spec(actions, constraints), n=200)
+    assert clean.subtasks == (("a", "b"),)
+    noisy = truth_of(make_spec(actions, constraints, noise={"boundary": 0.2}), n=200)
+    assert noisy.subtask_names == ("s (1)", "s (2)")
+    assert noisy.subtasks == (("a",), ("b",))
+    assert noisy.subtask_precedences == ()

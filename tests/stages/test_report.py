@@ -211,6 +211,7 @@ def test_metrics_json_holds_the_score_and_the_counts(full: Path, pipeline: Pipel
         "dropped": 1,
         "subtasks": 5,
         "subtask_precedences": 2,
+        "merged_subtasks": 0,
         "ssttcs": 2,
     }
 
