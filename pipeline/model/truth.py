@@ -102,6 +102,26 @@ class Truth:
     subtask_precedences: tuple[tuple[int, int], ...]
     parameters: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def boundary_noise(self) -> float:
+        """The std (s) of the labels' boundary noise the truth was made for (0: none).
+
+        >>> Truth("t", (), (), (), (), (), (), {"noise": {"boundary": 0.1}}).boundary_noise
+        0.1
+        """
+        # The truth's schema holds it to a number; truths of older versions have none.
+        return float(self.parameters.get("noise", {}).get("boundary", 0.0))
+
+    @property
+    def label(self) -> str:
+        """The task, with its boundary noise when it has some: how reports name it.
+
+        >>> Truth("t", (), (), (), (), (), (), {"noise": {"boundary": 0.1}}).label
+        't, boundary noise 0.1 s'
+        """
+        sigma = self.boundary_noise
+        return f"{self.task}, boundary noise {sigma:g} s" if sigma else self.task
+
 
 def normalise(a1: str, relation: Relation, a2: str) -> tuple[str, Relation, str]:
     """Return the pair with ``a1 < a2``, the relation turned with it.

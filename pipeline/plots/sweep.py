@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 __all__ = ["sweep_figure"]
 
 _STYLE = {"apkm": "-", "symbolic": "--"}
+_COLUMNS = 5
 
 
 def sweep_figure(table: pd.DataFrame, parameter: str, epsilon: float) -> Figure:
@@ -22,9 +23,14 @@ def sweep_figure(table: pd.DataFrame, parameter: str, epsilon: float) -> Figure:
     right (a correct learning scenario).
     """
     datasets = sorted(table["dataset"].unique())
-    figure = Figure(figsize=(5.2 * len(datasets), 3.8), layout="constrained")
-    axes = figure.subplots(1, len(datasets), squeeze=False)[0]
-    for ax, dataset in zip(axes, datasets, strict=True):
+    # Rows of at most _COLUMNS panels: a task at its noise levels fits in one.
+    columns = min(_COLUMNS, len(datasets))
+    rows_of = -(-len(datasets) // columns)
+    figure = Figure(figsize=(5.2 * columns, 3.8 * rows_of), layout="constrained")
+    grid = figure.subplots(rows_of, columns, squeeze=False).ravel()
+    for ax in grid[len(datasets) :]:
+        ax.set_visible(False)
+    for ax, dataset in zip(grid, datasets, strict=False):
         rows = table[table["dataset"] == dataset]
         for method, unsorted in rows.groupby("method", sort=True):
             style = _STYLE.get(str(method), ":")
@@ -48,7 +54,7 @@ def sweep_figure(table: pd.DataFrame, parameter: str, epsilon: float) -> Figure:
             ]
             ax.plot(right[parameter], right["precision"], "o", color="tab:blue", markersize=3)
         ax.set_title(
-            f"{dataset} (epsilon {epsilon} s; dots: subtasks and precedences right)", fontsize=9
+            f"{dataset}\n(epsilon {epsilon} s; dots: subtasks and precedences right)", fontsize=9
         )
         ax.set_xlabel(parameter)
         ax.set_ylim(0, 1.05)

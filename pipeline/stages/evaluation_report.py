@@ -26,7 +26,7 @@ apart by their folders. The same inputs give the same bytes
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -253,12 +253,7 @@ def noise_level(run: EvaluationRun) -> NoiseLevel | None:
     if path is None or not path.is_file() or sha256_of(path) != recorded["sha256"]:
         return None
     truth = read_truth(path)
-    noise = truth.parameters.get("noise")
-    boundary = noise.get("boundary", 0.0) if isinstance(noise, Mapping) else 0.0
-    if isinstance(boundary, bool) or not isinstance(boundary, int | float):
-        reason = f"parameters.noise.boundary is {boundary!r}, not a number of seconds"
-        raise InputError(path, reason)
-    return NoiseLevel(truth.task, float(boundary))
+    return NoiseLevel(truth.task, truth.boundary_noise)
 
 
 def _last_step(scores: pd.DataFrame) -> pd.DataFrame:

@@ -94,7 +94,7 @@ def sweep(  # noqa: PLR0913 - the grid, the datasets and the methods are all the
                     result = score(model, truth)
                     rows.append(
                         {
-                            "dataset": truth.task,
+                            "dataset": truth.label,
                             "method": method,
                             "tau": tau,
                             "precision": result.precision,

@@ -419,5 +419,7 @@ def test_a_boundary_sigma_that_is_no_number_is_an_input_error(tmp_path: Path) ->
     truth.write_text(json.dumps(doc), encoding="utf-8")
     recorded = {"path": str(truth), "sha256": sha256_of(truth)}
     run = EvaluationRun(tmp_path, {"truth": recorded}, pd.DataFrame())
-    with pytest.raises(InputError, match=r"parameters.noise.boundary is '0.05', not a number"):
+    with pytest.raises(
+        InputError, match=r"parameters/noise/boundary: .* '0.05' is not of type 'number'"
+    ):
         noise_level(run)
