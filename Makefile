@@ -93,10 +93,11 @@ format: $(STAMP)
 sample-logs: $(STAMP)
 	$(BIN)/python sample_logs/generate.py
 
-# The threshold sweep that chooses the default tau (README, "Infer").
-sweep: $(foreach b,$(BENCHMARKS),build/$(b)/apkm.json)
-	$(TTM) sweep $(foreach b,$(BENCHMARKS),build/$(b)/apkm.json) \
-		$(foreach b,$(BENCHMARKS),--truth sample_logs/$(b)/truth.json) \
+# The threshold sweep that chooses the default tau (README, "Infer"), on the clean and
+# the noisy benchmarks together.
+sweep: $$(foreach b,$$(ACCURACY_SETS),build/$$(b)/apkm.json)
+	$(TTM) sweep $(foreach b,$(ACCURACY_SETS),build/$(b)/apkm.json) \
+		$(foreach b,$(ACCURACY_SETS),--truth sample_logs/$(b)/truth.json) \
 		--taus 0.5:0.99:0.01 -o build/sweep
 
 # The performance benchmark (bench/bench.py): fits, learning steps, fit quality and

@@ -11,7 +11,7 @@ from pipeline.io.apkm import check_seconds, duration_document, read_durations
 from pipeline.io.jsonartefact import plain, read_json_artefact, write_json_artefact
 from pipeline.model.allen import RELATIONS, Relation
 from pipeline.model.constraints import SSTTC, STTC, Dropped, PairDegrees, TaskConstraints
-from pipeline.model.subtasks import Merge
+from pipeline.model.subtasks import SEPARATING, Merge
 
 __all__ = ["CONSTRAINTS_CONTRACT", "read_constraints", "write_constraints"]
 
@@ -71,14 +71,8 @@ def _read_sttc(doc: dict[str, Any]) -> STTC:
     return STTC(doc["a1"], doc["relation"], doc["a2"], doc["degree"])
 
 
-def read_constraints(path: Path) -> TaskConstraints:
-    """Read and check a constraints file.
-
-    Raises:
-        InputError: Missing, not of this version, breaks the schema, or names an action
-            or subtask that is not in it.
-    """
-    doc = read_json_artefact(path, CONSTRAINTS_CONTRACT, _TAG)
+def _check_actions(path: Path, doc: dict[str, Any]) -> None:
+    """Every action named is one of the file's; pairs relate two distinct ones."""
     actions = set(doc["actions"])
     for key in ("sttcs", "ssttcs", "relations"):
         for i, item in enumerate(doc[key]):
@@ -89,20 +83,48 @@ def read_constraints(path: Path) -> TaskConstraints:
             # report a conflict that is the file's fault, without naming the file.
             if item["a1"] == item["a2"]:
                 raise InputError(path, f"relates {item['a1']!r} to itself", f"{key}/{i}")
-    for i, item in enumerate(doc["ssttcs"]):
-        check_seconds(path, f"ssttcs/{i}", [item["mean"], item["std"]])
-    subtasks = tuple(tuple(s) for s in doc["subtasks"])
+    named = [(f"subtasks/{i}", s) for i, s in enumerate(doc["subtasks"])]
+    for i, merge in enumerate(doc.get("merged_subtasks", [])):
+        named += [(f"merged_subtasks/{i}/parts", [a for p in merge["parts"] for a in p])]
+        named += [(f"merged_subtasks/{i}/because", [c[0], c[2]]) for c in merge["because"]]
+        if bad := [c[1] for c in merge["because"] if c[1] not in SEPARATING]:
+            msg = f"{bad[0]!r} is not a relation that orders two subtasks (before, after)"
+            raise InputError(path, msg, f"merged_subtasks/{i}/because")
+    for where, names in named:
+        if unknown := [a for a in names if a not in actions]:
+            raise InputError(path, f"unknown action {unknown[0]!r}", where)
+
+
+def _check_order(path: Path, precedences: list[list[int]], subtasks: int) -> None:
+    """The precedences name subtasks of the file and form no cycle."""
     order: TopologicalSorter[int] = TopologicalSorter()
-    for i, (a, b) in enumerate(doc["subtask_precedences"]):
-        if max(a, b) >= len(subtasks):
+    for i, (a, b) in enumerate(precedences):
+        if max(a, b) >= subtasks:
             raise InputError(path, f"[{a}, {b}] names no subtask", f"subtask_precedences/{i}")
         order.add(b, a)
     try:
         order.prepare()
     except CycleError as err:  # written by a version before precedences were made acyclic
-        cycle = " before ".join(f"subtask {i}" for i in err.args[1])
+        found = err.args[1][:-1]  # [a, b, ..., a]: each before the next
+        first = found.index(min(found))
+        cycle = " before ".join(f"subtask {i}" for i in [*found[first:], *found[: first + 1]])
         msg = f"the precedences form a cycle: {cycle}"
         raise InputError(path, msg, "subtask_precedences") from err
+
+
+def read_constraints(path: Path) -> TaskConstraints:
+    """Read and check a constraints file.
+
+    Raises:
+        InputError: Missing, not of this version, breaks the schema, or names an action
+            or subtask that is not in it.
+    """
+    doc = read_json_artefact(path, CONSTRAINTS_CONTRACT, _TAG)
+    _check_actions(path, doc)
+    for i, item in enumerate(doc["ssttcs"]):
+        check_seconds(path, f"ssttcs/{i}", [item["mean"], item["std"]])
+    subtasks = tuple(tuple(s) for s in doc["subtasks"])
+    _check_order(path, doc["subtask_precedences"], len(subtasks))
     return TaskConstraints(
         actions=tuple(doc["actions"]),
         relations=tuple(PairDegrees(p["a1"], p["a2"], p["degrees"]) for p in doc["relations"]),
