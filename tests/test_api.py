@@ -119,7 +119,7 @@ def test_learn_on_a_dataframe_finds_the_task(model: TaskModel) -> None:
     assert model.subtasks == (CUP_AND_MILK, ("wipe table",))
     assert model.constraints.subtask_precedences == ((0, 1),)
     assert model.constraints.parameters["method"] == "apkm"
-    assert model.constraints.parameters["tau"] == 0.95
+    assert model.constraints.parameters["tau"] == 0.9
     assert model.constraints.parameters["ignore"] == ["idle", "unknown"]
 
 

@@ -39,6 +39,7 @@ def truth_document(truth: Truth, source: dict[str, Any] | None = None) -> dict[s
             for name, actions in zip(truth.subtask_names, truth.subtasks, strict=True)
         ],
         "subtask_precedences": [list(p) for p in truth.subtask_precedences],
+        "optional_links": [list(p) for p in truth.optional_links],
         "parameters": truth.parameters,
         "source": source or {},
     }
@@ -62,6 +63,10 @@ def read_truth(path: Path) -> Truth:
             raise InputError(
                 path, f"precedence [{i}, {j}] names no subtask", "subtask_precedences"
             )
+    known = set(doc["actions"])
+    for i, pair in enumerate(doc.get("optional_links", [])):
+        if unknown := [a for a in pair if a not in known]:
+            raise InputError(path, f"unknown action {unknown[0]!r}", f"optional_links/{i}")
     return Truth(
         task=doc["task"],
         actions=tuple(doc["actions"]),
@@ -76,4 +81,5 @@ def read_truth(path: Path) -> Truth:
         subtask_names=tuple(s["name"] for s in doc["subtasks"]),
         subtask_precedences=tuple((i, j) for i, j in doc["subtask_precedences"]),
         parameters=doc.get("parameters", {}),
+        optional_links=tuple((a1, a2) for a1, a2 in doc.get("optional_links", [])),
     )

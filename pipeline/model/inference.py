@@ -66,12 +66,13 @@ __all__ = [
     "symbolic_degrees",
 ]
 
-DEFAULT_TAU: Final = 0.95
-"""Least degree a pair's best relation needs to become a candidate STTC. Chosen by the
-sweep in the README (``make sweep``): on all demonstrations of the three benchmarks,
-every tau in [0.92, 0.99] gives the right subtasks and precedences with both methods;
-below 0.92 the muesli task's commonest subtask orders (cut banana before pour milk in
-56 of 60 demonstrations) become precedences. 0.95 sits inside that range."""
+DEFAULT_TAU: Final = 0.9
+"""Least degree a pair's best relation needs to become a candidate STTC, and a pair's
+degree of not being ordered apart to tie a subtask. Chosen by the sweep in the README
+(``make sweep``) over the clean and the noisy benchmarks together: with all
+demonstrations, 0.9 gets every STTC, subtask and precedence of all 15 right with both
+methods, while 0.95 sits on the edge of what label noise leaves visible (a relation seen
+in 96 % of the demonstrations is missed in about a third of draws of 60)."""
 
 KEYPOINT_NAMES: Final[dict[Keypoints, str]] = {
     "ss": "start-start",

@@ -29,6 +29,7 @@ from typing import Any, Final, Literal
 from pipeline.errors import InfeasibleError
 from pipeline.model.allen import ALL, Relation, compose_masks, converse, converse_mask, mask
 from pipeline.model.constraints import TaskConstraints
+from pipeline.model.subtasks import SEPARATING
 from pipeline.model.truth import Truth, normalise
 
 __all__ = [
@@ -192,16 +193,85 @@ def closure_of(truth: Truth) -> dict[tuple[str, str], int]:
     return truth_closure(truth.actions, [normalise(c.a1, c.relation, c.a2) for c in truth.sttcs])
 
 
-_Order = set[tuple[frozenset[str], frozenset[str]]]
-
-
-def _transitive(pairs: _Order) -> _Order:
+def _transitive(pairs: set[tuple[int, int]]) -> set[tuple[int, int]]:
     closed = set(pairs)
     while True:
         more = {(a, d) for a, b in closed for c, d in closed if b == c} - closed
         if not more:
             return closed
         closed |= more
+
+
+def _components(
+    actions: Iterable[str], blocks: Iterable[Iterable[str]], links: Iterable[tuple[str, str]]
+) -> dict[str, int]:
+    """Action -> number of its block once ``links`` have joined blocks (union-find)."""
+    parent = {a: a for a in actions}
+
+    def root(a: str) -> str:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    pairs = [(b[0], x) for b in map(list, blocks) if b for x in b[1:]]
+    for x, y in [*pairs, *links]:
+        parent[root(x)] = root(y)
+    roots = sorted({root(a) for a in parent})
+    return {a: roots.index(root(a)) for a in parent}
+
+
+def _structure(model: TaskConstraints, truth: Truth) -> tuple[bool, bool]:
+    """Whether the subtask partition and the subtask precedences are right.
+
+    Both over the actions the truth knows (each inferred subtask cut down to them). The
+    partition is right when it joins every truth subtask and, beyond that, only
+    subtasks that the truth's optional links allow to be joined (with none, it is the
+    truth's partition). Precedences are compared action by action, for actions the
+    learned partition puts in different subtasks, after transitive closure on both
+    sides: "S1 before S2 before S3" is the same order whether or not "S1 before S3" is
+    stated too. Every order of the truth must be learned; a learned one must be the
+    truth's, or come from an ambiguous before-relation (one the data shows in most but
+    not all demonstrations, or a true one the label noise hides).
+    """
+    known = sorted(truth.actions)
+    learned = _components(
+        known, ([a for a in s if a in truth.actions] for s in model.subtasks), ()
+    )
+    required = _components(known, truth.subtasks, ())
+    allowed = _components(known, truth.subtasks, truth.optional_links)
+    together = {(a, b) for a in known for b in known if learned[a] == learned[b]}
+    subtasks_correct = all(
+        (required[a] != required[b] or (a, b) in together)
+        and ((a, b) not in together or allowed[a] == allowed[b])
+        for a in known
+        for b in known
+    )
+    index = [[a for a in s if a in truth.actions] for s in model.subtasks]
+    learned_order = _transitive(
+        {(learned[index[i][0]], learned[index[j][0]]) for i, j in model.subtask_precedences
+         if index[i] and index[j]}
+    )  # fmt: skip
+    true_order = _transitive(set(truth.subtask_precedences))
+    block = {a: i for i, s in enumerate(truth.subtasks) for a in s}
+    loose = set(truth.subtask_precedences)
+    for pair in truth.ambiguous:
+        if pair.relation in SEPARATING and pair.a1 in block and pair.a2 in block:
+            first, then = (pair.a1, pair.a2) if pair.relation == "before" else (pair.a2, pair.a1)
+            if block[first] != block[then]:
+                loose.add((block[first], block[then]))
+    loose_order = _transitive(loose)
+    precedences_correct = True
+    for a in known:
+        for b in known:
+            if (a, b) in together or a not in block or b not in block:
+                continue
+            says = (learned[a], learned[b]) in learned_order
+            must = (block[a], block[b]) in true_order
+            may = (block[a], block[b]) in loose_order
+            if (must and not says) or (says and not may):
+                precedences_correct = False
+    return subtasks_correct, precedences_correct
 
 
 def score(
@@ -234,14 +304,7 @@ def score(
         closure = closure_of(truth)
     entailed = [t for t in fp if closure.get((t[0], t[2])) == mask([t[1]])]
 
-    known = set(truth.actions)
-    learned = [frozenset(known.intersection(s)) for s in model.subtasks]
-    true_sets = [frozenset(s) for s in truth.subtasks]
-    subtasks_correct = {s for s in learned if s} == set(true_sets)
-    learned_order = {
-        (learned[i], learned[j]) for i, j in model.subtask_precedences if learned[i] and learned[j]
-    }
-    true_order = {(true_sets[i], true_sets[j]) for i, j in truth.subtask_precedences}
+    subtasks_correct, precedences_correct = _structure(model, truth)
     return Score(
         true_positives=_sorted(tp),
         false_positives=_sorted(fp),
@@ -249,7 +312,7 @@ def score(
         ambiguous_hits=_sorted(hits),
         entailed_fps=_sorted(entailed),
         subtasks_correct=subtasks_correct,
-        precedences_correct=_transitive(learned_order) == _transitive(true_order),
+        precedences_correct=precedences_correct,
     )
 
 

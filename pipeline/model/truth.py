@@ -13,7 +13,11 @@
   as the demonstrations, so what is required is what a learner can see;
 * the **subtasks**: connected components of the actions under the specified and
   entailed relations other than before/after (they must be the spec's subtasks);
-* the **subtask precedences**: S_i before S_j when a before-relation links them.
+* the **subtask precedences**: S_i before S_j when a before-relation links them;
+* the **optional links**: pairs of actions of two subtasks that are not ordered apart in
+  at least ``threshold`` (but fewer than ``identifiable``) of the sampled observation
+  pairs; a learner that joins their subtasks is not wrong, as an STTC on an ambiguous
+  pair is not (:func:`pipeline.model.scoring.score`).
 
 Pairs are reported with ``a1 < a2`` (by id), the relation read from a1 to a2.
 """
@@ -101,6 +105,7 @@ class Truth:
     subtask_names: tuple[str, ...]
     subtask_precedences: tuple[tuple[int, int], ...]
     parameters: dict[str, Any] = field(default_factory=dict)
+    optional_links: tuple[tuple[str, str], ...] = ()
 
     @property
     def boundary_noise(self) -> float:
@@ -240,11 +245,7 @@ def _subtasks(
     Raises:
         SpecError: A subtask is not learnable as the spec declares it.
     """
-    linked = [
-        pair
-        for pair, counts in observed.items()
-        if counts.sum() and 1.0 - counts[_SEPARATING].sum() / counts.sum() >= identifiable
-    ]
+    linked = [pair for pair, counts in observed.items() if _together(counts) >= identifiable]
     found = find_partition(spec.action_ids, [(c.a1, c.relation, c.a2) for c in sttcs], linked)
     declared = {a: name for name in spec.subtasks for a in spec.members(name)}
     parts: dict[str, list[tuple[str, ...]]] = {name: [] for name in spec.subtasks}
@@ -275,6 +276,31 @@ def _subtasks(
 
 
 _SEPARATING: Final = [RELATIONS.index(r) for r in ("before", "after")]
+
+
+def _together(counts: NDArray[np.int64]) -> float:
+    """The share of observation pairs not ordered apart (0 when there are none)."""
+    total = counts.sum()
+    return float(1.0 - counts[_SEPARATING].sum() / total) if total else 0.0
+
+
+def _optional_links(
+    subtasks: Sequence[Sequence[str]],
+    observed: dict[tuple[str, str], NDArray[np.int64]],
+    threshold: float,
+) -> tuple[tuple[str, str], ...]:
+    """Pairs of two subtasks that are not ordered apart in ``threshold`` of the sample.
+
+    Below ``identifiable`` (or they would tie one subtask), so a learner need not join
+    their subtasks; at ``threshold`` or more, one that does is not wrong either, as an
+    STTC on an ambiguous pair is not.
+    """
+    part = {a: i for i, subtask in enumerate(subtasks) for a in subtask}
+    return tuple(
+        (a1, a2)
+        for (a1, a2), counts in sorted(observed.items())
+        if part[a1] != part[a2] and _together(counts) >= threshold
+    )
 
 
 def task_truth(  # noqa: PLR0913 - the three thresholds, by keyword
@@ -322,6 +348,7 @@ def task_truth(  # noqa: PLR0913 - the three thresholds, by keyword
     hidden_pairs = {(a.a1, a.a2) for a in hidden}
     sttcs = tuple(c for c in true if (c.a1, c.a2) not in hidden_pairs)
     subtasks, names = _subtasks(spec, sttcs, observed, identifiable)
+    optional = _optional_links(subtasks, observed, threshold)
     precedences = subtask_precedences(subtasks, [(c.a1, c.relation, c.a2) for c in sttcs])
     return Truth(
         task=spec.name,
@@ -331,6 +358,7 @@ def task_truth(  # noqa: PLR0913 - the three thresholds, by keyword
         subtasks=subtasks,
         subtask_names=names,
         subtask_precedences=precedences,
+        optional_links=optional,
         parameters={
             "epsilon": epsilon,
             "threshold": threshold,

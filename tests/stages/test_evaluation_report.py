@@ -171,7 +171,7 @@ def test_the_report_embeds_the_figures_and_nothing_else(evaluation: Path) -> Non
     ]
     assert f"<td>dataset</td><td>{evaluation.parent / 'keypoints.parquet'}</td>" in page
     assert '<td>scenarios</td><td class="num">3</td>' in page
-    assert '<td>tau</td><td class="num">0.95</td>' in page
+    assert '<td>tau</td><td class="num">0.9</td>' in page
 
 
 def test_the_final_figures_are_those_of_the_table(evaluation: Path) -> None:
