@@ -6,22 +6,20 @@ Memberships to Temporal Relations"): the samples of one keypoint difference
 area split by the point relation it counts for, with the equality margin
 ``[-eps, eps]`` between dashed lines.
 
-**What is shaded.** Let ``f_ne`` be the density of the components whose mean lies
-outside the margin (weights as fitted, not renormalised) and ``f_eq = f - f_ne`` that of
-the components inside it (:mod:`pipeline.model.fuzzy`). Then the area under ``f``
-(which is 1) is cut into three:
+**What is shaded.** The degrees of :func:`pipeline.model.fuzzy.point_degrees` are the
+mass of the mixture with each component cut to the observed range of the differences
+and renormalised there (its weight as fitted): that density, ``f``, is the black curve,
+zero outside the samples' range. Its area (which is 1) is cut into three:
 
-* red, ``before``: under ``f_ne`` left of ``-eps``;
-* green, ``after``: under ``f_ne`` right of ``eps``;
-* blue, ``equals``: under ``f_ne`` within ``[-eps, eps]``, plus everything between
-  ``f_ne`` and ``f``, i.e. the margin components ``f_eq`` stacked on ``f_ne``, over the
-  whole axis.
+* red, ``before``: under ``f`` left of ``-eps``;
+* blue, ``equals``: under ``f`` within ``[-eps, eps]``;
+* green, ``after``: under ``f`` right of ``eps``.
 
-So each coloured area is exactly the degree of its relation (``equals = 1 - before -
-after``) and the three together fill the area under the black curve; the legend quotes
-the degrees of :func:`pipeline.model.fuzzy.point_degrees`. The density is drawn on a
-grid that reaches 8 standard deviations past every component and is dense around each
-one, so the shaded polygons hold their degrees to well within 1e-3.
+So each coloured area is exactly the degree of its relation, and the legend quotes
+them. A set of one distinct value is a point mass there: its one component is drawn
+at the floor std, all in the colour of the value's relation. The density is drawn on a
+grid that is dense around each component and at the ends of the range, so the shaded
+polygons hold their degrees to well within 1e-3.
 """
 
 from __future__ import annotations
@@ -67,22 +65,36 @@ _ALPHA: Final = 0.45
 
 
 def mixture_densities(
-    m: Mixture, eps: float, x: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Return ``f`` and ``f_ne`` of ``m`` at ``x`` (shape (n,), seconds), each (n,), 1/s.
+    m: Mixture, x: NDArray[np.float64], support: tuple[float, float]
+) -> NDArray[np.float64]:
+    """Return the density ``f`` of ``m`` cut to ``support`` at ``x``, (n,), 1/s.
 
-    ``f_ne`` sums the weighted components whose mean lies outside ``[-eps, eps]``.
+    Each component is restricted to ``support`` (seconds) and renormalised there, its
+    weight as fitted; a support of one point gives the uncut density.
     """
+    lo, hi = support
     parts = m.weights[:, None] * norm.pdf(x[None, :], m.means[:, None], m.stds[:, None])
-    outside = np.abs(m.means) > eps
-    return parts.sum(axis=0), parts[outside].sum(axis=0)
+    if hi <= lo:
+        whole: NDArray[np.float64] = parts.sum(axis=0)
+        return whole
+    inside = norm.cdf(hi, m.means, m.stds) - norm.cdf(lo, m.means, m.stds)
+    within = (x >= lo) & (x <= hi)
+    cut = parts / np.maximum(inside, np.finfo(float).tiny)[:, None]
+    return np.where(within, cut.sum(axis=0), 0.0)
 
 
-def _grid(m: Mixture, samples: NDArray[np.float64], eps: float) -> NDArray[np.float64]:
-    lo = min(float(samples.min()), float(np.min(m.means - _TAIL * m.stds)), -eps)
-    hi = max(float(samples.max()), float(np.max(m.means + _TAIL * m.stds)), eps)
+def _grid(m: Mixture, support: tuple[float, float], eps: float) -> NDArray[np.float64]:
+    lo = min(support[0], float(np.min(m.means - _TAIL * m.stds)), -eps)
+    hi = max(support[1], float(np.max(m.means + _TAIL * m.stds)), eps)
     lo, hi = lo - 0.03 * (hi - lo), hi + 0.03 * (hi - lo)  # the margin's lines off the frame
-    pieces = [np.linspace(lo, hi, _GRID), np.array([-eps, eps])]
+    # The density jumps at the ends of the range: points just inside and outside them.
+    edges = [
+        support[0],
+        support[1],
+        np.nextafter(support[0], -np.inf),
+        np.nextafter(support[1], np.inf),
+    ]
+    pieces = [np.linspace(lo, hi, _GRID), np.array([-eps, eps, *edges])]
     pieces += [
         np.linspace(mu - _TAIL * sd, mu + _TAIL * sd, _LOCAL)
         for mu, sd in zip(m.means, m.stds, strict=True)
@@ -110,9 +122,10 @@ def _draw(ax: Axes, pair: PairModel, keypoints: Keypoints, eps: float, title: st
     """Draw one GMM of ``pair`` into ``ax`` (see the module docstring)."""
     samples = np.asarray(pair.samples[keypoints], dtype=np.float64)
     m = pair.mixtures[keypoints]
-    degrees = point_degrees(m, eps)
-    x = _grid(m, samples, eps)
-    f, f_ne = mixture_densities(m, eps, x)
+    support = (float(samples.min()), float(samples.max()))
+    degrees = point_degrees(m, eps, support)
+    x = _grid(m, support, eps)
+    f = mixture_densities(m, x, support)
     bins = int(np.clip(np.ceil(2 * np.sqrt(samples.size)), 5, 60))
     ax.hist(
         samples,
@@ -124,13 +137,19 @@ def _draw(ax: Axes, pair: PairModel, keypoints: Keypoints, eps: float, title: st
         label="samples",
     )
     zero = np.zeros_like(x)
-    left, right = x <= -eps, x >= eps
-    middle = ~(x < -eps) & ~(x > eps)
-    _fill(ax, x[left], (zero[left], f_ne[left]), "before")
-    _fill(ax, x[middle], (zero[middle], f_ne[middle]), "equals")
-    _fill(ax, x, (f_ne, f), "equals")
-    _fill(ax, x[right], (zero[right], f_ne[right]), "after")
-    (curve,) = ax.plot(x, f, color="black", linewidth=1.2, label="mixture density f")
+    if support[1] <= support[0]:  # one value: all of it is that value's relation
+        value = support[0]
+        relation: PointRelation = (
+            "before" if value < -eps else "after" if value > eps else "equals"
+        )
+        _fill(ax, x, (zero, f), relation)
+    else:
+        left, right = x <= -eps, x >= eps
+        middle = ~(x < -eps) & ~(x > eps)
+        _fill(ax, x[left], (zero[left], f[left]), "before")
+        _fill(ax, x[middle], (zero[middle], f[middle]), "equals")
+        _fill(ax, x[right], (zero[right], f[right]), "after")
+    (curve,) = ax.plot(x, f, color="black", linewidth=1.2, label="mixture density f (cut)")
     margin, _ = (ax.axvline(e, color="0.3", linestyle="--", linewidth=0.9) for e in (-eps, eps))
     margin.set_label(f"±eps = {eps:g} s")
     # Proxies: a relation whose area is too small to draw still shows its degree.

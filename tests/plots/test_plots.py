@@ -16,7 +16,7 @@ from matplotlib.collections import PathCollection, PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import FancyArrowPatch, Rectangle
 from numpy.typing import NDArray
-from scipy.stats import norm
+from scipy.stats import truncnorm
 
 from pipeline.model.allen import KEYPOINTS
 from pipeline.model.apkm import PairModel
@@ -40,12 +40,13 @@ MIXTURES = {
 }
 
 
-def reference_degrees(m: Mixture, eps: float) -> dict[str, float]:
+def reference_degrees(m: Mixture, eps: float, support: tuple[float, float]) -> dict[str, float]:
+    """Each component's mass, cut to ``support``, below -eps and above eps (scipy)."""
     before = after = 0.0
     for w, mu, sd in zip(m.weights, m.means, m.stds, strict=True):
-        if abs(mu) > eps:
-            before += w * norm.cdf(-eps, loc=mu, scale=sd)
-            after += w * (1.0 - norm.cdf(eps, loc=mu, scale=sd))
+        a, b = ((x - mu) / sd for x in support)
+        before += w * truncnorm.cdf(-eps, a, b, loc=mu, scale=sd)
+        after += w * truncnorm.sf(eps, a, b, loc=mu, scale=sd)
     return {"before": before, "equals": 1.0 - before - after, "after": after}
 
 
@@ -73,6 +74,11 @@ def shaded_areas(ax: Axes) -> dict[str, float]:
     return areas
 
 
+def range_of(pair: PairModel) -> tuple[float, float]:
+    """The observed range of the samples (the same for every keypoint here)."""
+    return float(pair.samples["ss"].min()), float(pair.samples["ss"].max())
+
+
 def one_axes(figure: Figure) -> Axes:
     (ax,) = figure.axes
     return ax
@@ -81,20 +87,23 @@ def one_axes(figure: Figure) -> Axes:
 @pytest.mark.parametrize("name", MIXTURES)
 def test_shaded_areas_are_the_fuzzy_degrees(name: str) -> None:
     m = MIXTURES[name]
-    ax = one_axes(gmm_figure(pair_of(m), "ee", EPS))
+    pair = pair_of(m)
+    ax = one_axes(gmm_figure(pair, "ee", EPS))
     areas = shaded_areas(ax)
-    expected = reference_degrees(m, EPS)
+    support = (float(pair.samples["ee"].min()), float(pair.samples["ee"].max()))
+    expected = reference_degrees(m, EPS, support)
     for relation in COLOURS:
         assert areas[relation] == pytest.approx(expected[relation], abs=1e-3), relation
     assert sum(areas.values()) == pytest.approx(1.0, abs=1e-3)
-    computed = point_degrees(m, EPS)
+    computed = point_degrees(m, EPS, support)
     assert computed == pytest.approx(expected, abs=1e-9)
 
 
 @pytest.mark.parametrize("name", MIXTURES)
 def test_gmm_figure_has_histogram_black_density_margin_lines_and_degrees(name: str) -> None:
     m = MIXTURES[name]
-    ax = one_axes(gmm_figure(pair_of(m), "ss", EPS, ax_title="my title"))
+    pair = pair_of(m)
+    ax = one_axes(gmm_figure(pair, "ss", EPS, ax_title="my title"))
     assert ax.get_title() == "my title"
     assert any(isinstance(p, Rectangle) for p in ax.patches)  # the histogram's bars
     (curve,) = [line for line in ax.lines if line.get_color() == "black"]
@@ -109,17 +118,20 @@ def test_gmm_figure_has_histogram_black_density_margin_lines_and_degrees(name: s
     legend = ax.get_legend()
     assert legend is not None
     texts = [t.get_text() for t in legend.get_texts()]
-    expected = reference_degrees(m, EPS)
+    expected = reference_degrees(m, EPS, range_of(pair))
     for relation in COLOURS:
         assert f"{relation} {expected[relation]:.3f}" in texts
     assert f"samples (n={m.n})" in texts
-    assert "mixture density f" in texts
+    assert "mixture density f (cut)" in texts
+    # The density is cut at the observed range: nothing beyond it.
+    lo, hi = range_of(pair)
+    assert np.all(y[(x < lo) | (x > hi)] == 0.0)
 
 
 def test_the_shading_follows_the_equality_margin() -> None:
     m = MIXTURES["three modes"]
     wide = shaded_areas(one_axes(gmm_figure(pair_of(m), "ss", 0.5)))
-    assert wide == pytest.approx(reference_degrees(m, 0.5), abs=1e-3)
+    assert wide == pytest.approx(reference_degrees(m, 0.5, range_of(pair_of(m))), abs=1e-3)
     assert wide["equals"] > shaded_areas(one_axes(gmm_figure(pair_of(m), "ss", EPS)))["equals"]
 
 
@@ -129,7 +141,8 @@ def test_gmm_panel_draws_the_four_keypoint_sets() -> None:
     assert len(figure.axes) == 4
     for ax, key in zip(figure.axes, KEYPOINTS, strict=True):
         assert ax.get_title().startswith(f"{key}: ")
-        assert shaded_areas(ax) == pytest.approx(reference_degrees(m, EPS), abs=1e-3)
+        expected = reference_degrees(m, EPS, range_of(pair_of(m)))
+        assert shaded_areas(ax) == pytest.approx(expected, abs=1e-3)
     suptitle = figure.get_suptitle()
     assert "hold cup" in suptitle
     assert "pour milk" in suptitle
