@@ -198,7 +198,7 @@ def spec_text(*constraints: str, a_mean: float = 1.0, a_hand: str = "left") -> s
         ),
         pytest.param(
             spec_text("a before b"),
-            ["subtask 's' is not one component", "'a' is linked to exactly ['a']"],
+            ["subtask 's' is not one component", "it falls apart into a | b"],
             id="subtask split by a before",
         ),
         pytest.param('name = "x"\n[[actions]\n', ["not TOML"], id="not TOML"),

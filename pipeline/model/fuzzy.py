@@ -28,6 +28,14 @@ differences it was fitted to, and renormalised there: its weight is EM's, its sh
 within the observations the Gaussian's, and nothing is claimed beyond what was seen.
 A set of one distinct value is a point mass there, as the crisp relation of it is.
 
+**Frames.** Labels made on video lie on its frames, and the crisp classifier counts a
+difference of exactly ``eps`` (3 frames at 30 fps for 0.1 s) as equal. A density fitted
+to such values is integrated to half a frame past the last frame inside the margin
+(:func:`counted_margin`), or it would give half of that frame's observations to
+before or after: on the motor benchmark with 0.05 s of boundary noise, ``hold housing``
+and ``lift motor``, which 93 % of 35 demonstrations' observation pairs keep together,
+got a degree of 0.89 of not being ordered apart.
+
 **Interval relations.** An Allen relation is the conjunction of four point relations
 (:func:`pipeline.model.allen.point_conditions`, the grey conditions of Table II
 included, since they change a fuzzy conjunction); the conjunction is Łukasiewicz's weak
@@ -85,8 +93,30 @@ def check_epsilon(eps: float) -> None:
         raise ValueError(msg)
 
 
+def counted_margin(eps: float, resolution: float = 0.0) -> float:
+    """Return where the mass of a GMM is cut to count as a crisp margin ``eps`` counts.
+
+    Labels made on video lie on frames of ``resolution`` seconds, so a difference of two
+    is a whole number of frames, and ``|d| <= eps`` holds for the frames up to
+    ``floor(eps / resolution)``. A density fitted to such values stands for each frame
+    over half a frame either side of it (the continuity correction of a lattice
+    distribution), so it is integrated out to half a frame past the last frame inside
+    the margin. Without a frame grid (``resolution`` 0) the margin is ``eps`` itself.
+
+    >>> counted_margin(0.1, 1 / 30), counted_margin(0.1, 1 / 25), counted_margin(0.1)
+    (0.11666666666666667, 0.1, 0.1)
+    """
+    if resolution <= 0.0:
+        return eps
+    frames = np.floor(eps / resolution + 1e-9)  # 0.1 s is 3 frames of 1/30 s, not 2.99..
+    return float((frames + 0.5) * resolution)
+
+
 def point_degrees(
-    m: Mixture, eps: float = DEFAULT_EPSILON, support: tuple[float, float] | None = None
+    m: Mixture,
+    eps: float = DEFAULT_EPSILON,
+    support: tuple[float, float] | None = None,
+    resolution: float = 0.0,
 ) -> dict[PointRelation, float]:
     """Return the degrees of membership of a GMM of ``t1 - t2`` to the point relations.
 
@@ -96,6 +126,7 @@ def point_degrees(
         support: (least, greatest) difference observed (s): each component is cut to
             it (see the module docstring); ``None``: the whole real line, as the paper
             integrates.
+        resolution: Frame period (s) of the labels, 0 for none (:func:`counted_margin`).
 
     Returns:
         ``before``, ``equals``, ``after``, each in [0, 1], summing to 1.
@@ -118,7 +149,7 @@ def point_degrees(
         ValueError: ``eps`` is negative or NaN.
     """
     bounds = None if support is None else np.array([support], dtype=np.float64)
-    before, equals, after = _point_degrees_of([m], eps, bounds)[0]
+    before, equals, after = _point_degrees_of([m], eps, bounds, resolution)[0]
     return {"before": float(before), "equals": float(equals), "after": float(after)}
 
 
@@ -136,7 +167,10 @@ def _mass(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.float6
 
 
 def _point_degrees_of(
-    mixtures: Sequence[Mixture], eps: float, support: NDArray[np.float64] | None = None
+    mixtures: Sequence[Mixture],
+    eps: float,
+    support: NDArray[np.float64] | None = None,
+    resolution: float = 0.0,
 ) -> NDArray[np.float64]:
     """(n, 3) degrees of n GMMs to before, equals and after, as :func:`point_degrees`.
 
@@ -159,7 +193,8 @@ def _point_degrees_of(
     # what EM gave it, only its tails beyond the observations are given back to it.
     z_lo, z_hi = (lo - means) / stds, (hi - means) / stds
     total = _mass(z_lo, z_hi)
-    z_minus, z_plus = (-eps - means) / stds, (eps - means) / stds
+    margin = counted_margin(eps, resolution)
+    z_minus, z_plus = (-margin - means) / stds, (margin - means) / stds
     below = _mass(z_lo, np.maximum(np.minimum(z_hi, z_minus), z_lo))
     above = _mass(np.minimum(np.maximum(z_lo, z_plus), z_hi), z_hi)
     # A component with no mass inside the support (a single observed value: lo = hi)
@@ -210,7 +245,7 @@ def _range(samples: NDArray[np.float64]) -> tuple[float, float]:
 
 
 def allen_degrees_of(
-    pairs: Sequence[PairModel], eps: float = DEFAULT_EPSILON
+    pairs: Sequence[PairModel], eps: float = DEFAULT_EPSILON, resolution: float = 0.0
 ) -> NDArray[np.float64]:
     """Return the degrees of many pairs to the 13 relations, (P, 13) in RELATIONS order.
 
@@ -225,7 +260,8 @@ def allen_degrees_of(
     support = np.array(
         [_range(p.samples[k]) for p in pairs for k in KEYPOINTS], dtype=np.float64
     ).reshape(-1, 2)
-    degrees = _point_degrees_of([p.mixtures[k] for p in pairs for k in KEYPOINTS], eps, support)
+    mixtures = [p.mixtures[k] for p in pairs for k in KEYPOINTS]
+    degrees = _point_degrees_of(mixtures, eps, support, resolution)
     points = degrees.reshape(len(pairs), len(KEYPOINTS), 3)
     mirrored = points[:, _MIRROR_KEYS][:, :, _FLIPPED]
     keys = np.arange(len(KEYPOINTS))
@@ -234,7 +270,9 @@ def allen_degrees_of(
     return np.where(_ON_MIRROR[None, :], inverse, direct)
 
 
-def allen_degrees(pair: PairModel, eps: float = DEFAULT_EPSILON) -> dict[Relation, float]:
+def allen_degrees(
+    pair: PairModel, eps: float = DEFAULT_EPSILON, resolution: float = 0.0
+) -> dict[Relation, float]:
     """Return the degrees of membership of (a1, a2) to all 13 fuzzy Allen relations.
 
     A base relation r is ``min`` over the keypoints k of (ss, se, es, ee) of the degree
@@ -252,6 +290,7 @@ def allen_degrees(pair: PairModel, eps: float = DEFAULT_EPSILON) -> dict[Relatio
     Args:
         pair: The APKM of (a1, a2): GMMs of ss, se, es, ee (seconds).
         eps: Equality margin (s).
+        resolution: Frame period (s) of the labels, 0 for none (:func:`counted_margin`).
 
     Returns:
         Every relation in :data:`~pipeline.model.allen.RELATIONS` order -> degree in
@@ -266,5 +305,5 @@ def allen_degrees(pair: PairModel, eps: float = DEFAULT_EPSILON) -> dict[Relatio
     Raises:
         ValueError: ``eps`` is negative or NaN.
     """
-    row = allen_degrees_of([pair], eps)[0]
+    row = allen_degrees_of([pair], eps, resolution)[0]
     return {r: float(d) for r, d in zip(RELATIONS, row, strict=True)}

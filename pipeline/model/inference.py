@@ -165,7 +165,8 @@ def pair_degrees(
         raise ValueError(msg)
     pairs = sorted(apkm.pairs)
     if method == "apkm":
-        rows = allen_degrees_of([apkm.pairs[p] for p in pairs], epsilon)
+        resolution = float(apkm.parameters.get("resolution", 0.0))
+        rows = allen_degrees_of([apkm.pairs[p] for p in pairs], epsilon, resolution)
         return tuple(
             PairDegrees(a1, a2, dict(zip(RELATIONS, row.tolist(), strict=True)))
             for (a1, a2), row in zip(pairs, rows, strict=True)

@@ -134,6 +134,8 @@ class LearningConfig:
         warm_start: Start each grown set's EM from the previous step's fits.
         fitter: ``None`` for the batched fitter; another fitter (such as scikit-learn's
             :func:`~pipeline.model.mixture.fit_each`) fits every grown set cold.
+        resolution: Frame period (s) the labels lie on, 0 for none
+            (:func:`~pipeline.model.timebase.label_resolution`).
     """
 
     mixture: MixtureConfig = field(default_factory=MixtureConfig)
@@ -142,6 +144,7 @@ class LearningConfig:
     methods: tuple[Method, ...] = METHODS
     warm_start: bool = True
     fitter: BatchFitter | None = None
+    resolution: float = 0.0
 
     def __post_init__(self) -> None:
         """Reject parameters no step could use."""
@@ -235,7 +238,7 @@ class Learner:
             for p in grown
         ]
         if "apkm" in self._degrees:
-            rows = allen_degrees_of(models, self.config.epsilon)
+            rows = allen_degrees_of(models, self.config.epsilon, self.config.resolution)
             for pair, row in zip(grown, rows.tolist(), strict=True):
                 self._degrees["apkm"][pair] = dict(zip(RELATIONS, row, strict=True))
         if "symbolic" in self._degrees:

@@ -39,7 +39,7 @@ from scipy.stats import norm
 
 from pipeline.model.allen import KEYPOINTS, Keypoints, PointRelation
 from pipeline.model.apkm import PairModel
-from pipeline.model.fuzzy import point_degrees
+from pipeline.model.fuzzy import counted_margin, point_degrees
 from pipeline.model.mixture import Mixture
 
 __all__ = ["COLOURS", "KEYPOINT_LABELS", "gmm_figure", "gmm_panel", "mixture_densities"]
@@ -118,13 +118,22 @@ def _fill(
     area.set_gid(relation)
 
 
-def _draw(ax: Axes, pair: PairModel, keypoints: Keypoints, eps: float, title: str) -> None:
+def _draw(  # noqa: PLR0913 - the axes, the pair and how to read its labels
+    ax: Axes,
+    pair: PairModel,
+    keypoints: Keypoints,
+    eps: float,
+    title: str,
+    *,
+    resolution: float,
+) -> None:
     """Draw one GMM of ``pair`` into ``ax`` (see the module docstring)."""
     samples = np.asarray(pair.samples[keypoints], dtype=np.float64)
     m = pair.mixtures[keypoints]
     support = (float(samples.min()), float(samples.max()))
-    degrees = point_degrees(m, eps, support)
-    x = _grid(m, support, eps)
+    degrees = point_degrees(m, eps, support, resolution)
+    cut = counted_margin(eps, resolution)  # where the degrees are cut; eps on a frame grid
+    x = _grid(m, support, cut)
     f = mixture_densities(m, x, support)
     bins = int(np.clip(np.ceil(2 * np.sqrt(samples.size)), 5, 60))
     ax.hist(
@@ -140,12 +149,12 @@ def _draw(ax: Axes, pair: PairModel, keypoints: Keypoints, eps: float, title: st
     if support[1] <= support[0]:  # one value: all of it is that value's relation
         value = support[0]
         relation: PointRelation = (
-            "before" if value < -eps else "after" if value > eps else "equals"
+            "before" if value < -cut else "after" if value > cut else "equals"
         )
         _fill(ax, x, (zero, f), relation)
     else:
-        left, right = x <= -eps, x >= eps
-        middle = ~(x < -eps) & ~(x > eps)
+        left, right = x <= -cut, x >= cut
+        middle = ~(x < -cut) & ~(x > cut)
         _fill(ax, x[left], (zero[left], f[left]), "before")
         _fill(ax, x[middle], (zero[middle], f[middle]), "equals")
         _fill(ax, x[right], (zero[right], f[right]), "after")
@@ -165,7 +174,13 @@ def _draw(ax: Axes, pair: PairModel, keypoints: Keypoints, eps: float, title: st
     ax.legend(handles=handles, fontsize=7, frameon=False, loc="upper right")
 
 
-def gmm_figure(pair: PairModel, keypoints: Keypoints, eps: float, ax_title: str = "") -> Figure:
+def gmm_figure(
+    pair: PairModel,
+    keypoints: Keypoints,
+    eps: float,
+    ax_title: str = "",
+    resolution: float = 0.0,
+) -> Figure:
     """Draw the GMM of one keypoint difference of ``pair``, shaded by point relation.
 
     Args:
@@ -173,17 +188,20 @@ def gmm_figure(pair: PairModel, keypoints: Keypoints, eps: float, ax_title: str 
         keypoints: Which of the four differences.
         eps: Equality margin (s).
         ax_title: Title of the plot (default: the pair and the keypoints).
+        resolution: Frame period (s) of the labels, 0 for none: the shading is cut
+            where the degrees are (:func:`~pipeline.model.fuzzy.counted_margin`).
     """
     figure = Figure(figsize=(7, 4), layout="constrained")
-    _draw(figure.add_subplot(), pair, keypoints, eps, ax_title)
+    _draw(figure.add_subplot(), pair, keypoints, eps, ax_title, resolution=resolution)
     return figure
 
 
-def gmm_panel(pair: PairModel, eps: float) -> Figure:
+def gmm_panel(pair: PairModel, eps: float, resolution: float = 0.0) -> Figure:
     """Draw all four GMMs of ``pair`` (ss, se / es, ee) in a 2 x 2 panel."""
     figure = Figure(figsize=(11, 7.5), layout="constrained")
     axes = figure.subplots(2, 2, squeeze=False)
     for ax, keypoints in zip(axes.ravel(), KEYPOINTS, strict=True):
-        _draw(ax, pair, keypoints, eps, f"{keypoints}: {KEYPOINT_LABELS[keypoints]}")
+        title = f"{keypoints}: {KEYPOINT_LABELS[keypoints]}"
+        _draw(ax, pair, keypoints, eps, title, resolution=resolution)
     figure.suptitle(f"APKM of a1 = {pair.a1!r}, a2 = {pair.a2!r} (n = {pair.n} pairs)")
     return figure

@@ -24,7 +24,7 @@ import functools
 import shutil
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Final
 
@@ -68,6 +68,7 @@ from pipeline.stages.fit import (
     check_fit_limits,
     kept_observations,
     observation_columns,
+    resolution_of,
 )
 from pipeline.stages.parallel import parallel_map
 from pipeline.stages.progress import progress_bar
@@ -430,7 +431,9 @@ def evaluate(  # noqa: PLR0913 - keyword-only execution settings
         for s in range(options.scenarios)
         if s not in parts
     ]
-    work = functools.partial(_scenario_rows, prepared, truth_model, options.learning_config())
+    # The labels' frame grid is the dataset's (hashed above), as fit records it.
+    config = replace(options.learning_config(), resolution=resolution_of(kept))
+    work = functools.partial(_scenario_rows, prepared, truth_model, config)
     with progress_bar() as progress:
         task = progress.add_task(
             "evaluate", total=options.scenarios, completed=reused, visible=show_progress

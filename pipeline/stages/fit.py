@@ -23,7 +23,7 @@ from pipeline.limits import MAX_ACTIONS, MAX_SAMPLES_PER_PAIR, MAX_TOTAL_SAMPLES
 from pipeline.model.apkm import APKM, Mapper, fit_apkm, pair_count
 from pipeline.model.batched_mixture import fit_mixtures
 from pipeline.model.mixture import DEFAULT_MIN_STD, BatchFitter, MixtureConfig, fit_each
-from pipeline.model.timebase import NS_PER_S
+from pipeline.model.timebase import NS_PER_S, label_resolution
 from pipeline.stages.parallel import default_jobs, parallel_map
 from pipeline.stages.progress import progress_bar
 
@@ -133,6 +133,19 @@ def check_fit_limits(table: pd.DataFrame, source: Path | str) -> None:
         raise InputError(source, msg)
 
 
+def resolution_of(table: pd.DataFrame) -> float:
+    """The frame period (s) of the labels of a keypoint table, 0 when on no frame grid.
+
+    Times are taken from each demonstration's first start, as the model sees them
+    (:func:`~pipeline.model.timebase.label_resolution`).
+    """
+    origin = table.groupby("demo_id")["start_ns"].transform("min")
+    times = np.concatenate(
+        [(table[c] - origin).to_numpy(np.int64) for c in ("start_ns", "end_ns")]
+    )
+    return label_resolution(times)
+
+
 def observation_columns(
     table: pd.DataFrame,
 ) -> tuple[list[str], list[str], NDArray[np.float64], NDArray[np.float64]]:
@@ -215,6 +228,7 @@ def _fit_table(
         "mixture": options.mixture_config(),
         "ignore": list(options.ignore),
         "fitter": options.fitter,
+        "resolution": resolution_of(kept),
     }
     return APKM(apkm.actions, apkm.pairs, apkm.durations, parameters)
 

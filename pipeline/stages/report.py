@@ -329,7 +329,8 @@ def _pictures(
             name = f"gmm_{safe_name(a1)}__{safe_name(a2)}_{k}.png"
         names.add(name)
         caption = f"The GMMs of ({a1}, {a2}), equality margin {eps:g} s"
-        pictures.append((name, caption, png_bytes(gmm_panel(pair, eps))))
+        resolution = float(apkm.parameters.get("resolution", 0.0)) if apkm is not None else 0.0
+        pictures.append((name, caption, png_bytes(gmm_panel(pair, eps, resolution))))
     if keypoints is not None and demos > 0:
         shown = sorted(keypoints["demo_id"].unique())[:demos]
         caption = f"The first {len(shown)} demonstrations"

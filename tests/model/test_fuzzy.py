@@ -12,7 +12,7 @@ from scipy.stats import truncnorm
 
 from pipeline.model.allen import KEYPOINTS, RELATIONS, Keypoints, PointRelation, Relation
 from pipeline.model.apkm import PairModel, fit_apkm
-from pipeline.model.fuzzy import allen_degrees, point_degrees
+from pipeline.model.fuzzy import allen_degrees, counted_margin, point_degrees
 from pipeline.model.mixture import Mixture
 
 B: PointRelation = "before"
@@ -65,6 +65,11 @@ def reference(
     for w, mu, sd in components:
         cdf = [phi((x - mu) / sd) for x in (lo, min(hi, -eps), max(lo, eps), hi)]
         inside = cdf[3] - cdf[0]
+        if inside <= 1e-12:  # no mass in the support: a point mass at its nearest end
+            point = min(max(mu, lo), hi)
+            before += w * (point < -eps)
+            after += w * (point > eps)
+            continue
         before += w * max(0.0, cdf[1] - cdf[0]) / inside
         after += w * max(0.0, cdf[3] - cdf[2]) / inside
     return {"before": before, "equals": 1.0 - before - after, "after": after}
@@ -254,3 +259,21 @@ def test_allen_degrees_of_a_fitted_meets_demonstration() -> None:
     got = allen_degrees(apkm.pairs["a", "b"])
     assert got["meets"] == pytest.approx(1.0, abs=1e-9)
     assert max(d for r, d in got.items() if r != "meets") < 1e-9
+
+
+# --- labels on frames -------------------------------------------------------------------
+
+
+def test_on_a_frame_grid_the_margin_reaches_half_a_frame_past_its_last_frame() -> None:
+    # 0.1 s is 3 frames at 30 fps: a difference of 3 frames is equal, 4 frames is not.
+    assert counted_margin(0.1, 1 / 30) == pytest.approx(3.5 / 30)
+    assert counted_margin(0.1, 1 / 25) == pytest.approx(2.5 / 25)  # 0.1 s is 2.5 frames
+    assert counted_margin(0.1, 0.0) == 0.1
+
+
+def test_a_component_on_the_last_frame_inside_the_margin_counts_as_equal() -> None:
+    # Differences at -3 frames, noise of a frame: the crisp classifier calls them equal.
+    m = mixture((1.0, -0.1, 1 / 30))
+    on_grid = point_degrees(m, 0.1, resolution=1 / 30)
+    assert on_grid["before"] == pytest.approx(phi(-0.5), abs=1e-12)
+    assert point_degrees(m, 0.1)["before"] == pytest.approx(0.5, abs=1e-12)

@@ -15,14 +15,16 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import pandas as pd
 import pytest
 from conftest import S, error_line
 from typer.testing import Result
 
 from pipeline.io.writers import write_csv
 from pipeline.model.actions import Observation
+from pipeline.model.timebase import frame_to_ns
 from pipeline.stages.extract import extract
-from pipeline.stages.fit import fit
+from pipeline.stages.fit import fit, resolution_of
 
 Cli = Callable[..., Result]
 
@@ -111,7 +113,9 @@ def test_fit_records_the_batched_fitter_by_default_and_no_execution_setting(
 ) -> None:
     parameters = json.loads(reference)["parameters"]
     assert parameters["fitter"] == "batched"
-    assert set(parameters) == {"mixture", "ignore", "fitter"}
+    assert set(parameters) == {"mixture", "ignore", "fitter", "resolution"}
+    # The fixture's labels lie on hundredths of a second: 100 fps frames.
+    assert parameters["resolution"] == 0.01
 
 
 @pytest.mark.parametrize("jobs", ["0", "-3"])
@@ -129,3 +133,19 @@ def test_fit_names_a_scheduler_it_cannot_reach(cli: Cli, keypoints: Path, tmp_pa
     line = error_line(cli("fit", keypoints, "-o", out, "--scheduler", "no-port-here"))
     assert line.startswith("error: --scheduler no-port-here: no Dask scheduler reached: ")
     assert not out.exists()
+
+
+def test_labels_on_no_frame_grid_have_no_resolution() -> None:
+    table = pd.DataFrame(
+        {
+            "demo_id": ["d", "d", "e"],
+            "start_ns": [5, 1_012_345_678, 7],
+            "end_ns": [900_000_003, 2_000_000_000, 400_000_000],
+        }
+    )
+    assert resolution_of(table) == 0.0
+    on_frames = table.assign(
+        start_ns=[frame_to_ns(f, 25) for f in (3, 30, 0)],
+        end_ns=[frame_to_ns(f, 25) for f in (20, 51, 9)],
+    )
+    assert resolution_of(on_frames) == 1 / 25
