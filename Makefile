@@ -19,8 +19,8 @@ REPORTS   := $(foreach d,$(DATASETS),build/$(d)/report/report.html)
 PLANS     := $(foreach d,$(DATASETS),build/$(d)/plan.json)
 BENCHMARKS := pouring muesli motor_disassembly
 
-.PHONY: all venv test lint format sample-logs figures sweep accuracy bench evaluate evaluate-noisy \
-	fuzz fuzz-cases clean
+.PHONY: all venv test lint format sample-logs figures sweep accuracy noise-ablation bench evaluate \
+	evaluate-noisy fuzz fuzz-cases clean
 .DELETE_ON_ERROR:
 .SECONDEXPANSION:
 
@@ -100,6 +100,11 @@ sweep: $$(foreach b,$$(ACCURACY_SETS),build/$$(b)/apkm.json)
 		$(foreach b,$(ACCURACY_SETS),--truth sample_logs/$(b)/truth.json) \
 		--taus 0.5:0.99:0.01 -o build/sweep
 
+# What each change of the learner does under label noise (bench/noise_ablation.py): the
+# paper's degrees and subtasks against ours, on every benchmark, clean and noisy.
+noise-ablation: $$(foreach b,$$(ACCURACY_SETS),build/$$(b)/apkm.json)
+	$(BIN)/python bench/noise_ablation.py
+
 # The performance benchmark (bench/bench.py): fits, learning steps, fit quality and
 # memory, measured side by side; the report on stdout, its figures in build/bench/bench.json.
 # BENCH_QUICK=1 shrinks it to iterate on; BENCH_FULL=1 runs the scikit-learn reference of
@@ -154,12 +159,20 @@ $(EVALUATION)/noisy/%/evaluation.parquet: build/noisy/%/keypoints.parquet
 
 $(EVALUATION)/noisy/report.html: $(NOISY_EVALUATIONS)
 	$(TTM) evaluation-report $(foreach n,$(NOISY),$(EVALUATION)/noisy/$(n)) -o $(@D)
+	mkdir -p sample_logs/figures
+	cp $(@D)/noise_sweep.png sample_logs/figures/noise_sweep.png
+	cp $(@D)/noise_sweep.csv sample_logs/figures/noise_sweep.csv
 
 evaluate-noisy: $(EVALUATION)/noisy/report.html
 
 $(EVALUATION)/report.html: $(EVALUATION)/motor_disassembly/evaluation.parquet \
 		$(EVALUATION)/muesli/evaluation.parquet $(EVALUATION)/noisy/report.html
 	$(TTM) evaluation-report $(EVALUATION)/motor_disassembly $(EVALUATION)/muesli -o $(EVALUATION)
+	mkdir -p sample_logs/figures
+	cp $(EVALUATION)/correct_scenarios.png sample_logs/figures/evaluation_correct_scenarios.png
+	$(foreach d,motor_disassembly muesli,cp $(EVALUATION)/learning_curve_$(d).png \
+		sample_logs/figures/evaluation_$(d).png &&) true
+	cp $(EVALUATION)/summary.csv sample_logs/figures/evaluation_summary.csv
 
 # The pictures the README shows, from the bundled benchmarks.
 figures: $(foreach b,$(BENCHMARKS),build/$(b)/keypoints.parquet) sweep \

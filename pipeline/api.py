@@ -4,7 +4,7 @@
 >>> keypoints = pipeline.load_keypoints("build/pouring/keypoints.parquet")  # doctest: +SKIP
 >>> model = pipeline.learn(keypoints)  # doctest: +SKIP
 >>> model.relation("hold cup", "pour milk")  # doctest: +SKIP
-('contains', 0.98...)
+('contains', 1.0)
 
 The command-line stages run the same functions (:func:`pipeline.stages.fit.fit_table`,
 :func:`pipeline.model.inference.infer_constraints`); :meth:`TaskModel.save` writes the
