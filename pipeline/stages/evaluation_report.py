@@ -109,6 +109,8 @@ _NOISE_COLUMNS: Final = (
     "recall_mean",
     "recall_std",
     "correct_share",
+    "behind_recall",
+    "behind_correct",
 )
 
 
@@ -257,8 +259,24 @@ def noise_level(run: EvaluationRun) -> NoiseLevel | None:
 
 
 def _last_step(scores: pd.DataFrame) -> pd.DataFrame:
-    """Per method, the figures of the last step (:func:`curve_statistics`)."""
+    """Per method, the figures of the last step (:func:`curve_statistics`).
+
+    With the steps, over all steps, at which the method is behind another one: in mean
+    recall, and in correct scenarios (``behind_recall``, ``behind_correct``).
+    """
     stats = curve_statistics(scores[scores["step"] == scores["step"].max()])
+    per_step = scores.groupby(["step", "method"])[["recall", "correct"]].agg(
+        {"recall": "mean", "correct": "sum"}
+    )
+    best = per_step.groupby("step").transform("max")
+    behind = pd.DataFrame(
+        {
+            "behind_recall": per_step["recall"] < best["recall"] - 1e-12,
+            "behind_correct": per_step["correct"] < best["correct"],
+        }
+    )
+    counts = behind.groupby("method").sum().astype(int).reset_index()
+    stats = stats.merge(counts, on="method", how="left")
     return stats.assign(correct_share=100.0 * stats["correct"] / stats["scenarios"])
 
 
@@ -270,8 +288,10 @@ def noise_sweep(runs: Sequence[EvaluationRun]) -> pd.DataFrame:
     order given), then method. Columns: task, boundary (s), method, demos (the last step),
     scenarios, precision_mean, precision_std, recall_mean, recall_std (over the
     scenarios, ddof 0, as :func:`~pipeline.plots.evaluation.curve_statistics`) and
-    correct_share (percent of the scenarios that are correct learning scenarios).
-    Empty when no task has two sigmas; one evaluation reads no truth.
+    correct_share (percent of the scenarios that are correct learning scenarios), and
+    behind_recall and behind_correct: at how many of all the steps the method's mean
+    recall, or its number of correct scenarios, is below another method's. Empty when
+    no task has two sigmas; one evaluation reads no truth.
 
     Raises:
         InputError: As :func:`noise_level`.
@@ -381,6 +401,7 @@ def _noise_html(sweep: pd.DataFrame, png: bytes) -> str:
             f"{num(r['precision_mean'])} ± {num(r['precision_std'])}",
             f"{num(r['recall_mean'])} ± {num(r['recall_std'])}",
             f"{r['correct_share']:.1f}",
+            f"{r['behind_recall']} / {r['behind_correct']}",
         )
         for r in sweep.to_dict("records")
     ]
@@ -393,6 +414,7 @@ def _noise_html(sweep: pd.DataFrame, png: bytes) -> str:
         "precision (mean ± std)",
         "recall (mean ± std)",
         "correct scenarios (%)",
+        "steps behind in recall / correct scenarios",
     )
     note = (
         "<p>Each evaluation of a task evaluated at two or more boundary sigmas (its "

@@ -118,9 +118,21 @@ def expected_sweep(folders: dict[float, Path]) -> pd.DataFrame:
                     "recall_mean": group["recall"].mean(),
                     "recall_std": np.std(group["recall"].to_numpy()),
                     "correct_share": 100 * group["correct"].sum() / len(group),
+                    "behind_recall": steps_behind(table, str(method), "recall", "mean"),
+                    "behind_correct": steps_behind(table, str(method), "correct", "sum"),
                 }
             )
     return pd.DataFrame(rows)
+
+
+def steps_behind(table: pd.DataFrame, method: str, column: str, how: str) -> int:
+    """Steps at which ``method``'s mean recall (or correct count) is below the other's."""
+    behind = 0
+    for _, step in table.groupby("step"):
+        values = step.groupby("method")[column].agg(how)
+        others = values.drop(method)
+        behind += bool(len(others)) and bool(values[method] < others.max() - 1e-12)
+    return behind
 
 
 def expected_rows(folder: Path) -> pd.DataFrame:
@@ -354,6 +366,7 @@ def test_two_noise_levels_of_a_task_give_a_noise_sweep(
             f'<td class="num">{r["precision_mean"]:.3f} ± {r["precision_std"]:.3f}</td>',
             f'<td class="num">{r["recall_mean"]:.3f} ± {r["recall_std"]:.3f}</td>',
             f'<td class="num">{r["correct_share"]:.1f}</td>',
+            f"<td>{r['behind_recall']} / {r['behind_correct']}</td>",
         ]
         assert f"<tr>{''.join(cells)}</tr>" in page
 
