@@ -147,7 +147,7 @@ $(EVALUATION)/muesli/evaluation.parquet: build/muesli/keypoints.parquet
 # 0.3 s): NOISY_SCENARIOS learning scenarios each, of every demonstration (at most 100),
 # both methods. Their report holds the noise sweep.
 NOISY := $(patsubst sample_logs/noisy/%/truth.json,%,$(wildcard sample_logs/noisy/*/truth.json))
-NOISY_SCENARIOS ?= 20
+NOISY_SCENARIOS ?= 10
 NOISY_EVALUATIONS := $(foreach n,$(NOISY),$(EVALUATION)/noisy/$(n)/evaluation.parquet)
 
 build/noisy/%/keypoints.parquet: $(STAMP) $$(shell find sample_logs/noisy/$$* -type f)
