@@ -53,7 +53,8 @@ def paper_point(m: Mixture, eps: float) -> dict[str, float]:
     kept = np.where(np.abs(m.means) > eps, m.weights, 0.0)
     before = float(np.sum(kept * ndtr((-eps - m.means) / m.stds)))
     after = float(np.sum(kept * ndtr((m.means - eps) / m.stds)))
-    return {"before": before, "equals": 1.0 - before - after, "after": after}
+    before, after = min(before, 1.0), min(after, 1.0)  # weights sum to 1 up to rounding
+    return {"before": before, "equals": max(0.0, 1.0 - before - after), "after": after}
 
 
 def ours_point(
