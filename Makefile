@@ -144,8 +144,8 @@ $(EVALUATION)/muesli/evaluation.parquet: build/muesli/keypoints.parquet
 		--scenarios 100 --demos 60
 
 # The noisy benchmarks (sample_logs/noisy/, annotation noise of boundary sigma 0.05 ..
-# 0.3 s): NOISY_SCENARIOS learning scenarios each, of every demonstration (at most 100),
-# both methods. Their report holds the noise sweep.
+# 0.3 s): NOISY_SCENARIOS learning scenarios each, of 100 demonstrations (all of them
+# where there are fewer), both methods. Their report holds the noise sweep.
 NOISY := $(patsubst sample_logs/noisy/%/truth.json,%,$(wildcard sample_logs/noisy/*/truth.json))
 NOISY_SCENARIOS ?= 10
 NOISY_EVALUATIONS := $(foreach n,$(NOISY),$(EVALUATION)/noisy/$(n)/evaluation.parquet)
@@ -155,7 +155,7 @@ build/noisy/%/keypoints.parquet: $(STAMP) $$(shell find sample_logs/noisy/$$* -t
 
 $(EVALUATION)/noisy/%/evaluation.parquet: build/noisy/%/keypoints.parquet
 	$(TTM) evaluate $< --truth sample_logs/noisy/$*/truth.json -o $(@D) \
-		--scenarios $(NOISY_SCENARIOS) --demos 100
+		--scenarios $(NOISY_SCENARIOS)
 
 $(EVALUATION)/noisy/report.html: $(NOISY_EVALUATIONS)
 	$(TTM) evaluation-report $(foreach n,$(NOISY),$(EVALUATION)/noisy/$(n)) -o $(@D)
