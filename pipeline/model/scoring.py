@@ -26,6 +26,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Final, Literal
 
+import networkx as nx
+
 from pipeline.errors import InfeasibleError
 from pipeline.model.allen import ALL, Relation, compose_masks, converse, converse_mask, mask
 from pipeline.model.constraints import TaskConstraints
@@ -205,20 +207,14 @@ def _transitive(pairs: set[tuple[int, int]]) -> set[tuple[int, int]]:
 def _components(
     actions: Iterable[str], blocks: Iterable[Iterable[str]], links: Iterable[tuple[str, str]]
 ) -> dict[str, int]:
-    """Action -> number of its block once ``links`` have joined blocks (union-find)."""
-    parent = {a: a for a in actions}
-
-    def root(a: str) -> str:
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    pairs = [(b[0], x) for b in map(list, blocks) if b for x in b[1:]]
-    for x, y in [*pairs, *links]:
-        parent[root(x)] = root(y)
-    roots = sorted({root(a) for a in parent})
-    return {a: roots.index(root(a)) for a in parent}
+    """Action -> number of its block once ``links`` have joined blocks."""
+    graph: nx.Graph[str] = nx.Graph()
+    graph.add_nodes_from(actions)
+    for block in map(list, blocks):
+        graph.add_edges_from((block[0], other) for other in block[1:])
+    graph.add_edges_from(links)
+    parts = sorted(sorted(c) for c in nx.connected_components(graph))
+    return {a: i for i, part in enumerate(parts) for a in part}
 
 
 def _structure(model: TaskConstraints, truth: Truth) -> tuple[bool, bool]:
