@@ -29,6 +29,11 @@ worker processes.
 - (e) Scale and determinism (:mod:`scale`): 10,000 synthetic motor disassembly
   demonstrations through extract, fit and infer, twice (``fit --jobs`` 1, then 2), each
   stage's time and peak memory, and whether the two runs give the same bytes.
+- (f) to (h), whole commands, each its own process (:mod:`whole`): start-up, ``fit``
+  against ``fit --fitter sklearn``, and the paper's motor evaluation against its
+  ``--cold`` tables.
+
+The report ends with the performance issue's targets, each against this run's figure.
 """
 
 from __future__ import annotations
@@ -73,6 +78,7 @@ from pipeline.stages.progress import progress_bar
 from quality import BARS, Compared, fit_chunk, random_sets
 from report import render
 from scale import DEMOS, QUICK_DEMOS, bench_scale
+from whole import bench_evaluation, bench_fit_whole, bench_startup
 
 FloatArray = NDArray[np.float64]
 Pair = tuple[str, str]
@@ -571,6 +577,15 @@ def main() -> int:
         task = progress.add_task(f"(e) {demos} demonstrations, twice", total=None)
         figures["e"] = bench_scale(settings.quick)
         progress.remove_task(task)
+        for key, name, measure in (
+            ("f", "start-up", bench_startup),
+            ("g", "fit, whole process", bench_fit_whole),
+            ("h", "the motor evaluation", bench_evaluation),
+        ):
+            load[f"({key})"] = os.getloadavg()[0]
+            task = progress.add_task(f"({key}) {name}", total=None)
+            figures[key] = measure(settings.quick)
+            progress.remove_task(task)
     load["end"] = os.getloadavg()[0]
     figures["d"] = {
         "self_kib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,

@@ -16,12 +16,21 @@ _SHOWN_STEPS: Final = 10  # columns of (b)'s per-step table
 _LISTED_STEPS: Final = 3  # measured steps named before "..."
 _MINUTES_FROM: Final = 600.0  # s: longer times get their minutes too
 
+# The performance issue's targets, checked in :func:`_targets`.
+STARTUP_X: Final = 3.0  # --help, --version, a missing file: at most this x import typer
+FIT_X: Final = 60.0  # fit, whole process: at least this x the scikit-learn loop
+EVALUATION_S: Final = 300.0  # the motor evaluation, 100 x 100, -j 2
+FIT_PEAK_MIB: Final = 400.0  # fit of 10,000 demonstrations
+APKM_MIB: Final = 16.0  # their apkm.json
+BIC_SHARE: Final = 0.99  # BIC no worse than scikit-learn's, on each corpus
+
 
 def render(figures: Figures) -> list[str]:
-    """The report's lines: a header, the sections (a) to (e), the runtime."""
+    """The report's lines: a header, the sections (a) to (h), the targets, the runtime."""
     lines = _header(figures)
-    for section in (_a(figures), _b(figures), _c(figures), _d(figures), _e(figures)):
-        lines += ["", *section]
+    sections = (_a, _b, _c, _d, _e, _f, _g, _h, _targets)
+    for section in sections:
+        lines += ["", *section(figures)]
     runtime = _s(figures["runtime_s"])
     return [*lines, "", f"runtime {runtime}; the figures are in {figures['output']} too"]
 
@@ -275,4 +284,87 @@ def _e(figures: Figures) -> list[str]:
     )
     same = "identical" if e["identical"] else "DIFFERENT"
     lines.append(f"    the two runs' artefacts (sha256): {same}")
+    return lines
+
+
+def _f(figures: Figures) -> list[str]:
+    f = figures["f"]
+    median, typer_s = f["median_s"], f["median_s"]["import typer"]
+    shown = ", ".join(
+        f"{name} {_s(median[name])} ({_x(f['vs_import_typer'][name])}, "
+        f"{_x(f['vs_typer_app'][name])} the typer app)"
+        for name in f["vs_import_typer"]
+    )
+    return [
+        (
+            f"(f) start-up, whole process, median of {f['rounds']} rounds: "
+            f'python -c "import typer" {_s(typer_s)}; a typer app of one command, '
+            f"missing file {_s(median['typer app, missing file'])} "
+            f"({_x(f['floor_vs_import_typer'])})"
+        ),
+        f"    ttm-pipe: {shown}",
+    ]
+
+
+def _g(figures: Figures) -> list[str]:
+    g = figures["g"]
+    return [
+        (
+            f"(g) ttm-pipe fit, whole process, the first {g['demos']} motor demonstrations "
+            f"({g['actions']} actions), one process, one BLAS thread: batched "
+            f"{_s(g['batched_s'])} (median of {len(g['batched_runs_s'])}), --fitter sklearn "
+            f"{_s(g['sklearn_s'])}: {_x(g['ratio'])}"
+        ),
+    ]
+
+
+def _h(figures: Figures) -> list[str]:
+    h = figures["h"]
+    warm = ", ".join(f"{m} {n}" for m, n in sorted(h["correct_at_last_step"].items()))
+    cold = ", ".join(f"{m} {n}" for m, n in sorted(h["cold_correct_at_last_step"].items()))
+    return [
+        (
+            f"(h) ttm-pipe evaluate motor_disassembly, {h['scenarios']} scenarios x "
+            f"{h['demos']} demonstrations, both methods, -j {h['jobs']}: "
+            f"{_s(h['seconds'])}, peak {h['peak_kib'] / 1024:.0f} MiB (main process)"
+        ),
+        (
+            f"    its first {h['cold_scenarios']} scenarios with --cold: "
+            f"{_s(h['cold_seconds'])}; mean precision and recall of every step differ by at "
+            f"most {h['largest_precision_gap']:.4f} and {h['largest_recall_gap']:.4f} "
+            f"(bar {h['bar']}); correct at the last step: warm {warm}, cold {cold}"
+        ),
+    ]
+
+
+def _targets(figures: Figures) -> list[str]:
+    """The performance issue's targets, each against this run's figure."""
+    f, g, h, e = figures["f"], figures["g"], figures["h"], figures["e"]
+    startup = max(f["vs_import_typer"][n] for n in ("--version", "--help", "fit, missing file"))
+    tables = h["correct_at_last_step"] == h["cold_correct_at_last_step"] and (
+        max(h["largest_precision_gap"], h["largest_recall_gap"]) <= h["bar"]
+    )
+    fit_peak = max(r["stages"]["fit"]["peak_kib"] for r in e["runs"]) / 1024
+    size = e["runs"][0]["bytes"]["apkm.json"] / 2**20
+    corpus = figures["c"]["corpus"]["bic_no_worse"]
+    rows = [
+        ("--help, --version, missing file vs import typer", _x(startup), f"<= {STARTUP_X:g}x",
+         startup <= STARTUP_X),
+        ("fit, whole process, vs the scikit-learn loop", _x(g["ratio"]), f">= {FIT_X:g}x",
+         g["ratio"] >= FIT_X),
+        (f"evaluate, {h['scenarios']} x {h['demos']}, -j {h['jobs']}", _s(h["seconds"]),
+         f"<= {EVALUATION_S:g} s", h["seconds"] <= EVALUATION_S),
+        ("  its tables against --cold", "same" if tables else "DIFFERENT",
+         f"within {h['bar']}", tables),
+        (f"fit of {e['demos']} demonstrations: peak memory", f"{fit_peak:.0f} MiB",
+         f"<= {FIT_PEAK_MIB:g} MiB", fit_peak <= FIT_PEAK_MIB),
+        (f"  apkm.json of {e['demos']} demonstrations", f"{size:.1f} MiB",
+         f"<= {APKM_MIB:g} MiB", size <= APKM_MIB),
+        ("BIC no worse than scikit-learn, quality corpus", _pct(corpus),
+         f">= {100 * BIC_SHARE:g} %", corpus >= BIC_SHARE),
+    ]  # fmt: skip
+    width = max(len(r[0]) for r in rows)
+    lines = ["targets of the performance issue, from this run:"]
+    for name, value, target, met in rows:
+        lines.append(f"    {name:{width}}  {value:>12}  {target:>10}  {_bar(met)}")
     return lines

@@ -20,6 +20,14 @@ from pathlib import Path
 import pandas as pd
 import pyarrow as pa
 
+from pipeline.defaults import (
+    DEFAULT_EPSILON,
+    DEFAULT_FOLDS,
+    DEFAULT_GROUP_BY,
+    DEFAULT_IGNORE,
+    DEFAULT_MIN_STD,
+    DEFAULT_TAU,
+)
 from pipeline.errors import InputError
 from pipeline.io.apkm import read_apkm, write_apkm
 from pipeline.io.constraints import read_constraints, write_constraints
@@ -28,14 +36,13 @@ from pipeline.io.keypoints import keypoint_schema, read_keypoints, table_violati
 from pipeline.model.allen import Relation, converse
 from pipeline.model.apkm import APKM
 from pipeline.model.constraints import SSTTC, Method, TaskConstraints
-from pipeline.model.inference import DEFAULT_TAU, infer_constraints
-from pipeline.model.mixture import DEFAULT_MIN_STD
+from pipeline.model.inference import infer_constraints
 from pipeline.model.plan import Plan
-from pipeline.model.validation import DEFAULT_FOLDS, DEFAULT_FRACTIONS, Validation
-from pipeline.stages.batch import DEFAULT_GROUP_BY, BatchOptions, BatchResult
+from pipeline.model.validation import DEFAULT_FRACTIONS, Validation
+from pipeline.stages.batch import BatchOptions, BatchResult
 from pipeline.stages.batch import batch as batch_stage
-from pipeline.stages.fit import DEFAULT_IGNORE, FitOptions, fit_table
-from pipeline.stages.infer import DEFAULT_EPSILON, InferOptions
+from pipeline.stages.fit import FitOptions, fit_table
+from pipeline.stages.infer import InferOptions
 from pipeline.stages.plan import PlanOptions, plan_model
 from pipeline.stages.validate import ValidateOptions, validate_table
 

@@ -5,6 +5,12 @@ Errors a user can cause (:class:`~pipeline.errors.PipelineError`) are turned int
 shows the traceback instead. Any other exception is a bug: exit 1 with the traceback.
 A command line that does not parse (an unknown option, a value of the wrong type, a
 missing ``-o``) is one ``error: ...`` line and exit 2 as well (:class:`_Group`).
+
+Start-up is part of every command's time, so this module imports only typer, the
+standard library and :mod:`pipeline.defaults`: each command imports its stage (and
+with it numpy, pandas, scikit-learn) when it runs, after its inputs are found to exist,
+and ``--help``, ``--version`` or a missing file cost a fraction of a second
+(``tests/test_startup.py``).
 """
 
 from __future__ import annotations
@@ -16,44 +22,34 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, ParamSpec, TypeVar, cast
 
 import typer
-from rich.markup import escape
 from typer.core import TyperGroup
 
 from pipeline._version import __version__
-from pipeline.errors import PipelineError, UsageError
-from pipeline.io.messages import DEFAULT_TOPIC
-from pipeline.io.readers import describe_artefacts
-from pipeline.model.constraints import Method
-from pipeline.model.inference import DEFAULT_TAU
-from pipeline.model.mixture import DEFAULT_MIN_STD
-from pipeline.model.occurrences import Repeat
-from pipeline.model.plan import DEFAULT_MARGIN, OrderKey, ssttcs_within_one_std
-from pipeline.model.plan import DEFAULT_MIN_STD as PLAN_MIN_STD
-from pipeline.model.validation import DEFAULT_FOLDS
-from pipeline.stages.batch import DEFAULT_GROUP_BY, BatchOptions, batch
-from pipeline.stages.evaluate import DEFAULT_DEMOS, EvaluateOptions, EvaluateResult, evaluate
-from pipeline.stages.evaluate_sweep import evaluate_sweep, parse_sweep
-from pipeline.stages.evaluation_report import evaluation_report
-from pipeline.stages.extract import ExtractOptions, extract
-from pipeline.stages.fit import DEFAULT_IGNORE, FitOptions, Fitter, fit
-from pipeline.stages.infer import DEFAULT_EPSILON, InferOptions, infer
-from pipeline.stages.plan import (
-    PlanOptions,
-    parse_actions,
-    parse_durations,
-    parse_hands,
-    plan,
+from pipeline.defaults import (
+    DEFAULT_DEMOS,
+    DEFAULT_EPSILON,
+    DEFAULT_FOLDS,
+    DEFAULT_GROUP_BY,
+    DEFAULT_IGNORE,
+    DEFAULT_MARGIN,
+    DEFAULT_MIN_STD,
+    DEFAULT_TARGET_MIN_STD,
+    DEFAULT_TAU,
+    DEFAULT_TOPIC,
+    METHODS,
+    Fitter,
+    Method,
+    OrderKey,
+    RecordingFormat,
 )
-from pipeline.stages.progress import stderr
-from pipeline.stages.report import report
-from pipeline.stages.sweep import parse_grid, sweep
-from pipeline.stages.synth import RecordingFormat, SynthOptions, synth
-from pipeline.stages.timeline import timeline
-from pipeline.stages.validate import ValidateOptions, parse_fractions, validate
+from pipeline.errors import InputError, PipelineError, UsageError
 
 if TYPE_CHECKING:
     from typer._click.core import Context
     from typer._click.exceptions import UsageError as ClickUsageError
+
+    from pipeline.model.occurrences import Repeat
+    from pipeline.stages.evaluate import EvaluateResult
 else:
     # click's UsageError, the base of every error in parsing a command line: typer >= 0.26
     # raises those of its own copy of click, older typer click's; BadParameter is one
@@ -164,6 +160,8 @@ def _handle_errors(command: Callable[P, R]) -> Callable[P, R]:
             return command(*args, **kwargs)
         except PipelineError as err:
             if _State.debug:
+                from pipeline.stages.progress import stderr
+
                 stderr.print_exception()
             else:
                 _print_error(str(err))
@@ -173,8 +171,12 @@ def _handle_errors(command: Callable[P, R]) -> Callable[P, R]:
 
 
 def _print_error(text: str) -> None:
-    """Print ``error: <text>`` on stderr as one line."""
-    stderr.print(f"[bold red]error:[/] {escape(_one_line(text))}", soft_wrap=True)
+    """Print ``error: <text>`` on stderr as one line (``error:`` in red on a terminal).
+
+    click's echo, not rich: printing one line must not cost rich's import.
+    """
+    typer.secho("error:", fg="red", bold=True, err=True, nl=False)
+    typer.echo(f" {_one_line(text)}", err=True)
 
 
 def _one_line(text: str) -> str:
@@ -183,8 +185,19 @@ def _one_line(text: str) -> str:
 
 
 def _say(text: str) -> None:
-    """Print one status line on stderr, unwrapped, with no rich markup."""
-    stderr.print(escape(text), soft_wrap=True, highlight=False)
+    """Print one status line on stderr, unwrapped, as it is."""
+    typer.echo(text, err=True)
+
+
+def _exist(*paths: Path, folders: bool = False) -> None:
+    """Refuse a missing input before its stage is imported: a typo costs no start-up.
+
+    The stage checks again (a Python caller passes through no command line); the
+    message is the same.
+    """
+    for path in paths:
+        if not path.exists():
+            raise InputError(path, "no such file or directory" if folders else "no such file")
 
 
 def _count(n: int, noun: str) -> str:
@@ -242,6 +255,10 @@ def extract_command(
     ] = False,
 ) -> None:
     """Read annotated recordings into a keypoint table, one row per action observation."""
+    _exist(*sources, folders=True)
+    from pipeline.io.readers import describe_artefacts
+    from pipeline.stages.extract import ExtractOptions, extract
+
     result = extract(
         sources,
         output,
@@ -310,6 +327,9 @@ def fit_command(
     ] = False,
 ) -> None:
     """Fit the Action Pair Keypoint Model: a GMM per keypoint difference of every pair."""
+    _exist(keypoints)
+    from pipeline.stages.fit import FitOptions, fit
+
     labels = tuple(x.strip() for x in ignore.split(",") if x.strip())
     options = FitOptions(
         ignore=labels, min_std=min_std, seed=seed, fitter=fitter, occurrences=occurrences
@@ -352,6 +372,9 @@ def infer_command(
     ] = "apkm",
 ) -> None:
     """Infer contradiction-free STTCs, subtasks and SSTTCs from an APKM."""
+    _exist(apkm)
+    from pipeline.stages.infer import InferOptions, infer
+
     result = infer(apkm, output, InferOptions(epsilon=epsilon, tau=tau, method=method))
     model = result.model
     _say(
@@ -382,6 +405,9 @@ def report_command(
     demos: Annotated[int, typer.Option(help="Demonstrations drawn as timelines.")] = 3,
 ) -> None:
     """Write an HTML report (and metrics.json) of learned constraints."""
+    _exist(constraints, *([truth] if truth is not None else []))
+    from pipeline.stages.report import report
+
     pairs = []
     for text in pair or ():
         a1, sep, a2 = text.partition(",")
@@ -436,7 +462,9 @@ def plan_command(
     margin: Annotated[
         float, typer.Option(help="Seconds by which strict relations clear the margin.")
     ] = DEFAULT_MARGIN,
-    min_std: Annotated[float, typer.Option(help="Least std (s) of a target.")] = PLAN_MIN_STD,
+    min_std: Annotated[
+        float, typer.Option(help="Least std (s) of a target.")
+    ] = DEFAULT_TARGET_MIN_STD,
     mcap: Annotated[
         Path | None,
         typer.Option(
@@ -454,6 +482,10 @@ def plan_command(
     ] = 0.0,
 ) -> None:
     """Plan start and duration of each action on its hand, meeting the learned constraints."""
+    _exist(constraints)
+    from pipeline.model.plan import ssttcs_within_one_std
+    from pipeline.stages.plan import PlanOptions, parse_actions, parse_durations, parse_hands, plan
+
     options = PlanOptions(
         actions=parse_actions(actions),
         order=order,
@@ -489,8 +521,11 @@ def sweep_command(
     methods: Annotated[str, typer.Option(help="Methods, comma-separated.")] = "apkm,symbolic",
 ) -> None:
     """Score inference over a grid of tau on fitted datasets (sweep.csv, sweep.png)."""
+    _exist(*apkm, *truth)
+    from pipeline.stages.sweep import parse_grid, sweep
+
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
-    if unknown := [m for m in chosen if m not in ("apkm", "symbolic")]:
+    if unknown := [m for m in chosen if m not in METHODS]:
         msg = f"unknown method {unknown[0]!r}; choose apkm and/or symbolic"
         raise UsageError(msg)
     result = sweep(
@@ -605,6 +640,11 @@ def evaluate_command(
 
     Leaves the table, the figures and report.html in the output folder.
     """
+    _exist(dataset, folders=True)
+    _exist(truth)
+    from pipeline.stages.evaluate import EvaluateOptions, evaluate
+    from pipeline.stages.evaluate_sweep import evaluate_sweep, parse_sweep
+
     grid = parse_sweep(sweep) if sweep is not None else None
     given = {"tau": tau, "epsilon": epsilon, "min_std": min_std}
     if grid is not None and given[grid.parameter] is not None:
@@ -755,6 +795,12 @@ def batch_command(
     ] = None,
 ) -> None:
     """Learn one model, report and plan per task of a dataset, and an index of them."""
+    _exist(*sources, folders=True)
+    from pipeline.stages.batch import BatchOptions, batch
+    from pipeline.stages.extract import ExtractOptions
+    from pipeline.stages.fit import FitOptions
+    from pipeline.stages.infer import InferOptions
+
     labels = tuple(x.strip() for x in ignore.split(",") if x.strip())
     options = BatchOptions(
         group_by=group_by,
@@ -790,6 +836,9 @@ def evaluation_report_command(
     ],
 ) -> None:
     """Combine finished evaluations into one report: figures, summary.csv, report.html."""
+    _exist(*runs, folders=True)
+    from pipeline.stages.evaluation_report import evaluation_report
+
     result = evaluation_report(runs, output)
     _say(
         f"evaluation-report: {_count(len(result.datasets), 'dataset')} "
@@ -817,6 +866,9 @@ def synth_command(
     ] = DEFAULT_TOPIC,
 ) -> None:
     """Generate demonstrations of a task spec, with their ground truth (truth.json)."""
+    _exist(spec)
+    from pipeline.stages.synth import SynthOptions, synth
+
     result = synth(spec, output, SynthOptions(demos=demos, seed=seed, format=fmt, topic=topic))
     truth = result.truth_model
     _say(
@@ -851,6 +903,9 @@ def timeline_command(
     title: Annotated[str, typer.Option(help="Title of the figure.")] = "",
 ) -> None:
     """Draw a few demonstrations as timelines, one row per hand."""
+    _exist(keypoints)
+    from pipeline.stages.timeline import timeline
+
     drawn = timeline(keypoints, output, demo or (), count, title)
     _say(f"timeline: {_count(len(drawn), 'demonstration')} -> {output}")
 
@@ -865,7 +920,7 @@ def validate_command(
             "--output", "-o", help="Folder for validation.json, validation.png and report.html."
         ),
     ],
-    folds: Annotated[int, typer.Option(help="Number of folds.")] = 5,
+    folds: Annotated[int, typer.Option(help="Number of folds.")] = DEFAULT_FOLDS,
     group_by: Annotated[
         str | None,
         typer.Option(
@@ -906,6 +961,9 @@ def validate_command(
     ] = False,
 ) -> None:
     """Cross-validate the learned model on held-out demonstrations (no truth needed)."""
+    _exist(keypoints)
+    from pipeline.stages.validate import ValidateOptions, parse_fractions, validate
+
     options = ValidateOptions(
         folds=folds,
         group_by=group_by,

@@ -17,11 +17,11 @@ from conftest import error_line
 from jsonschema import Draft202012Validator
 from typer.testing import Result
 
-from pipeline import cli as cli_module
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.taskspec import read_task_spec
 from pipeline.model.planner import sample_demonstrations
 from pipeline.model.timebase import NS_PER_S
+from pipeline.stages import synth as synth_stage
 from pipeline.stages.synth import DEMO_SPACING_S, EPOCH_S, FORMATS, SynthOptions
 
 Cli = Callable[..., Result]
@@ -35,8 +35,9 @@ TRUTH_SCHEMA = json.loads((ROOT / "schemas" / "truth.schema.json").read_text(enc
 @pytest.fixture
 def small_truth(monkeypatch: pytest.MonkeyPatch) -> None:
     """Make ``ttm-pipe synth`` sample 20 demonstrations for the truth instead of 500."""
+    # The command imports the stage's names when it runs: patch them where they live.
     monkeypatch.setattr(
-        cli_module, "SynthOptions", functools.partial(SynthOptions, truth_samples=20)
+        synth_stage, "SynthOptions", functools.partial(SynthOptions, truth_samples=20)
     )
 
 

@@ -15,6 +15,7 @@ from jsonschema import Draft202012Validator
 from jsonschema.exceptions import best_match
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from pipeline.defaults import DEFAULT_TOPIC
 from pipeline.io.contracts import load_json_contract, schemas_dir
 from pipeline.model.actions import Observation
 from pipeline.model.timebase import NS_PER_S
@@ -38,7 +39,6 @@ __all__ = [
 
 ACTION_SEGMENT: Final = "ttm_msgs/msg/ActionSegment"
 STRING: Final = "std_msgs/msg/String"
-DEFAULT_TOPIC: Final = "/annotations/action_segments"
 
 
 def time_from_ns(ns: int) -> tuple[int, int]:

@@ -9,15 +9,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
+from pipeline.defaults import Method
 from pipeline.model.allen import Relation
 from pipeline.model.apkm import DurationStats
 from pipeline.model.subtasks import Merge
 
 __all__ = ["SSTTC", "STTC", "Dropped", "Method", "PairDegrees", "TaskConstraints"]
-
-Method = Literal["apkm", "symbolic"]
 
 
 @dataclass(frozen=True, slots=True)

@@ -67,6 +67,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
 
+from pipeline.defaults import DEFAULT_EPSILON
 from pipeline.model.allen import (
     KEYPOINTS,
     RELATIONS,
@@ -89,8 +90,6 @@ __all__ = [
     "point_degrees",
 ]
 
-DEFAULT_EPSILON: Final = 0.1
-"""Equality margin (s): two keypoints closer than this count as simultaneous."""
 
 # RELATIONS lists the seven the paper defines directly first, then their converses.
 BASE_RELATIONS: Final[tuple[Relation, ...]] = RELATIONS[:7]

@@ -31,6 +31,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.defaults import DEFAULT_TAU
 from pipeline.model.allen import (
     ALL,
     KEYPOINTS,
@@ -66,13 +67,6 @@ __all__ = [
     "symbolic_degrees",
 ]
 
-DEFAULT_TAU: Final = 0.9
-"""Least degree a pair's best relation needs to become a candidate STTC, and a pair's
-degree of not being ordered apart to tie a subtask. Chosen by the sweep in the README
-(``make sweep``) over the clean and the noisy benchmarks together: with all
-demonstrations, 0.9 gets every STTC, subtask and precedence of all 15 right with both
-methods, while 0.95 sits on the edge of what label noise leaves visible (a relation seen
-in 96 % of the demonstrations is missed in about a third of draws of 60)."""
 
 KEYPOINT_NAMES: Final[dict[Keypoints, str]] = {
     "ss": "start-start",

@@ -21,12 +21,13 @@ import math
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Final
 
 import numpy as np
 from numpy.typing import NDArray
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
+
+from pipeline.defaults import DEFAULT_MIN_STD
 
 __all__ = [
     "DEFAULT_MIN_STD",
@@ -37,11 +38,6 @@ __all__ = [
     "fit_each",
     "fit_mixture",
 ]
-
-# Labels on 30 fps frames carry a rounding error uniform over one frame, of std
-# (1/30) / sqrt(12) s; a difference of two such keypoints has std (1/30) / sqrt(6)
-# = 0.0136 s. Narrower components would model the frame grid, not the demonstrations.
-DEFAULT_MIN_STD: Final = round((1 / 30) / math.sqrt(6), 4)
 
 
 @dataclass(frozen=True, slots=True)

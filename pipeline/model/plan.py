@@ -46,12 +46,13 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from itertools import combinations, islice, pairwise
-from typing import Any, Final, Literal, get_args
+from typing import Any, Final, get_args
 
 import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.defaults import DEFAULT_MARGIN, DEFAULT_TARGET_MIN_STD, OrderKey
 from pipeline.errors import InfeasibleError, SpecError
 from pipeline.model.actions import HANDS, Hand
 from pipeline.model.allen import Keypoints, Relation, classify, point_conditions
@@ -63,7 +64,7 @@ from pipeline.model.stn import Bound, Target, TemporalNetwork, best_timing
 
 __all__ = [
     "DEFAULT_MARGIN",
-    "DEFAULT_MIN_STD",
+    "DEFAULT_TARGET_MIN_STD",
     "ORDER_KEYS",
     "OrderKey",
     "Plan",
@@ -75,17 +76,9 @@ __all__ = [
     "within_one_std",
 ]
 
-OrderKey = Literal["best", "observed", "id"]
-"""How a hand's actions are ordered where no constraint does. ``observed``: subtask by
-subtask, the subtasks by the mean start of their actions, and within a subtask by mean
-start. ``best``: every order of the subtasks that the model's subtask precedences allow
-(up to :data:`MAX_SUBTASK_ORDERS`), keeping the plan that meets its targets best. ``id``:
-by action id."""
 SortKey = Callable[[str], tuple[float, float, str]]
 ORDER_KEYS: Final[tuple[OrderKey, ...]] = get_args(OrderKey)
 
-DEFAULT_MARGIN: Final = 0.01  # s: a strict point relation keeps this clear of eps
-DEFAULT_MIN_STD: Final = 0.01  # s: a target's std is at least this (n = 1 gives 0)
 MAX_SUBTASK_ORDERS: Final = 720  # orders ``best`` tries: all of 6 free subtasks
 _SEARCH_BUDGET: Final = 100_000  # trial networks of the order search before it gives up
 _INF: Final = float("inf")
@@ -110,7 +103,7 @@ class PlanConfig:
 
     order: OrderKey = "best"
     margin: float = DEFAULT_MARGIN
-    min_std: float = DEFAULT_MIN_STD
+    min_std: float = DEFAULT_TARGET_MIN_STD
     durations: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     hands: Mapping[str, Hand] = field(default_factory=dict)
 
@@ -200,7 +193,7 @@ def within_one_std(plan: Plan, target: PlanTarget) -> bool:
     are rounded to nanoseconds, so the value may lie up to :data:`PLAN_RESOLUTION`
     beyond the edge.
     """
-    band = max(target.std, float(plan.parameters.get("min_std", DEFAULT_MIN_STD)))
+    band = max(target.std, float(plan.parameters.get("min_std", DEFAULT_TARGET_MIN_STD)))
     return abs(target.deviation) <= band + PLAN_RESOLUTION
 
 

@@ -40,6 +40,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.defaults import DEFAULT_FOLDS
 from pipeline.model.allen import (
     KEYPOINTS,
     RELATIONS,
@@ -78,7 +79,6 @@ __all__ = [
     "training_subset",
 ]
 
-DEFAULT_FOLDS: Final = 5
 DEFAULT_FRACTIONS: Final = (0.25, 0.5, 0.75, 1.0)
 """Shares of each fold's training demonstrations of the learning curve."""
 

@@ -34,6 +34,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from pipeline._version import __version__
+from pipeline.defaults import DEFAULT_GROUP_BY
 from pipeline.errors import InputError, PipelineError, UsageError
 from pipeline.io.jsonartefact import plain, read_json_artefact, write_json_artefact
 from pipeline.io.keypoints import write_keypoints
@@ -57,9 +58,6 @@ __all__ = [
     "group_demos",
 ]
 
-DEFAULT_GROUP_BY: Final = r"(?:^|/)(?P<task>task_[^/]+)/"
-"""The KIT Bimanual Actions layout: ``subject_1/task_4_k_cooking/take_0`` is task
-``task_4_k_cooking``, whatever folder above the subjects the user named."""
 
 MIN_DEMOS: Final = 2
 """Fewest demonstrations a task needs: one demonstration has no variation to learn."""

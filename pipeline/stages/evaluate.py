@@ -32,6 +32,7 @@ import pandas as pd
 import pyarrow as pa
 
 from pipeline._version import __version__
+from pipeline.defaults import DEFAULT_DEMOS
 from pipeline.errors import InfeasibleError, InputError, OutputError, UsageError
 from pipeline.io.evaluation import (
     RUN_FILE,
@@ -82,8 +83,6 @@ __all__ = [
     "part_path",
 ]
 
-DEFAULT_DEMOS: Final = 100
-"""Demonstrations per scenario unless told (the paper's D), or all if the dataset has fewer."""
 
 PARTS: Final = "scenarios"
 

@@ -11,12 +11,13 @@ from __future__ import annotations
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final, Literal
+from typing import Final
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from pipeline.defaults import DEFAULT_IGNORE, Fitter
 from pipeline.errors import InputError, UsageError
 from pipeline.io.apkm import write_apkm
 from pipeline.io.inputs import input_ref
@@ -46,8 +47,6 @@ __all__ = [
     "table_repeats",
 ]
 
-DEFAULT_IGNORE: Final = ("idle", "unknown")
-Fitter = Literal["sklearn", "batched"]
 FITTERS: Final[dict[str, BatchFitter]] = {"sklearn": fit_each, "batched": fit_mixtures}
 
 

@@ -4,19 +4,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
 
+from pipeline.defaults import DEFAULT_EPSILON
 from pipeline.errors import UsageError
 from pipeline.io.apkm import read_apkm
 from pipeline.io.constraints import write_constraints
 from pipeline.io.inputs import input_ref
 from pipeline.model.constraints import Method, TaskConstraints
-from pipeline.model.fuzzy import DEFAULT_EPSILON as FUZZY_DEFAULT_EPSILON
 from pipeline.model.inference import DEFAULT_TAU, infer_constraints
 
 __all__ = ["InferOptions", "InferResult", "infer"]
-
-DEFAULT_EPSILON: Final = FUZZY_DEFAULT_EPSILON
 
 
 @dataclass(frozen=True, slots=True)

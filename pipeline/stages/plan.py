@@ -25,7 +25,7 @@ from pipeline.model.actions import HANDS, Hand
 from pipeline.model.constraints import TaskConstraints
 from pipeline.model.plan import (
     DEFAULT_MARGIN,
-    DEFAULT_MIN_STD,
+    DEFAULT_TARGET_MIN_STD,
     OrderKey,
     Plan,
     PlanConfig,
@@ -68,7 +68,7 @@ class PlanOptions:
     actions: tuple[str, ...] | None = None
     order: OrderKey = "best"
     margin: float = DEFAULT_MARGIN
-    min_std: float = DEFAULT_MIN_STD
+    min_std: float = DEFAULT_TARGET_MIN_STD
     durations: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     hands: Mapping[str, Hand] = field(default_factory=dict)
     demo_id: str = "plan"

@@ -12,8 +12,9 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final, Literal, get_args
+from typing import Final, get_args
 
+from pipeline.defaults import RecordingFormat
 from pipeline.errors import InfeasibleError, InputError, SpecError, UsageError
 from pipeline.io import writers
 from pipeline.io.atomic import atomic_directory, atomic_output
@@ -30,7 +31,6 @@ from pipeline.stages.progress import progress_bar
 
 __all__ = ["FORMATS", "RecordingFormat", "SynthOptions", "SynthResult", "synth"]
 
-RecordingFormat = Literal["mcap", "mcap-json", "ros2", "ros2-mcap", "ros1", "csv", "bimacs"]
 FORMATS: Final[tuple[RecordingFormat, ...]] = get_args(RecordingFormat)
 
 EPOCH_S: Final = 1_793_000_000  # 2026-10-26: where the recordings' clocks start
