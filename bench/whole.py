@@ -150,14 +150,16 @@ def first_demos(source: Path, demos: int, path: Path) -> int:
 
     Returns the number of actions they hold.
     """
-    import pyarrow as pa  # noqa: PLC0415 - only this section writes a table
+    import pyarrow as pa  # noqa: PLC0415 - only this section filters a table
+    import pyarrow.compute as pc  # noqa: PLC0415
 
-    table = read_keypoints(source)
-    kept = sorted(table["demo_id"].unique())[:demos]
-    subset = table[table["demo_id"].isin(kept)].reset_index(drop=True)
+    read_keypoints(source)  # checks it
+    table = pq.read_table(source)
+    kept = sorted(set(table.column("demo_id").to_pylist()))[:demos]
+    subset = table.filter(pc.is_in(table.column("demo_id"), value_set=pa.array(kept)))
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_keypoints(pa.Table.from_pandas(subset, preserve_index=False), path)
-    return int(subset["action"].nunique())
+    write_keypoints(subset, path)
+    return len(set(subset.column("action").to_pylist()))
 
 
 def bench_fit_whole(quick: bool) -> dict[str, Any]:

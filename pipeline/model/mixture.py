@@ -24,8 +24,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from sklearn.exceptions import ConvergenceWarning
-from sklearn.mixture import GaussianMixture
 
 from pipeline.defaults import DEFAULT_MIN_STD
 
@@ -115,6 +113,10 @@ def fit_mixture(samples: NDArray[np.float64], config: MixtureConfig | None = Non
     Raises:
         ValueError: ``samples`` is empty or holds a non-finite value.
     """
+    # scikit-learn takes a second to import: only the reference fitter pays for it.
+    from sklearn.exceptions import ConvergenceWarning  # noqa: PLC0415
+    from sklearn.mixture import GaussianMixture  # noqa: PLC0415
+
     config = config or MixtureConfig()
     x = np.asarray(samples, dtype=np.float64).ravel()
     if x.size == 0 or not np.all(np.isfinite(x)):
