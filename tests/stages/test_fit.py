@@ -123,7 +123,9 @@ def test_fit_rejects_fewer_than_one_job_before_it_reads(
     cli: Cli, tmp_path: Path, jobs: str
 ) -> None:
     out = tmp_path / "apkm.json"
-    line = error_line(cli("fit", tmp_path / "missing.parquet", "-o", out, "--jobs", jobs))
+    table = tmp_path / "keypoints.parquet"
+    table.write_text("not read: the option is refused first")
+    line = error_line(cli("fit", table, "-o", out, "--jobs", jobs))
     assert line == f"error: --jobs must be at least 1, got {jobs}"
     assert not out.exists()
 
