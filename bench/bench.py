@@ -32,6 +32,8 @@ worker processes.
 - (f) to (h), whole commands, each its own process (:mod:`whole`): start-up, ``fit``
   against ``fit --fitter sklearn``, and the paper's motor evaluation against its
   ``--cold`` tables.
+- (i) A task as wide as real ones (:mod:`wide`): 43 actions, 60 demonstrations, fit and
+  infer whole process.
 
 The report ends with the performance issue's targets, each against this run's figure.
 """
@@ -79,6 +81,7 @@ from quality import BARS, Compared, fit_chunk, random_sets
 from report import render
 from scale import DEMOS, QUICK_DEMOS, bench_scale
 from whole import bench_evaluation, bench_fit_whole, bench_startup
+from wide import bench_wide
 
 FloatArray = NDArray[np.float64]
 Pair = tuple[str, str]
@@ -581,6 +584,7 @@ def main() -> int:
             ("f", "start-up", bench_startup),
             ("g", "fit, whole process", bench_fit_whole),
             ("h", "the motor evaluation", bench_evaluation),
+            ("i", "the 43-action task", lambda _quick: bench_wide()),
         ):
             load[f"({key})"] = os.getloadavg()[0]
             task = progress.add_task(f"({key}) {name}", total=None)

@@ -9,6 +9,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any, Final
 
+from wide import summary
+
 __all__ = ["render"]
 
 Figures = Mapping[str, Any]
@@ -28,7 +30,7 @@ BIC_SHARE: Final = 0.99  # BIC no worse than scikit-learn's, on each corpus
 def render(figures: Figures) -> list[str]:
     """The report's lines: a header, the sections (a) to (h), the targets, the runtime."""
     lines = _header(figures)
-    sections = (_a, _b, _c, _d, _e, _f, _g, _h, _targets)
+    sections = (_a, _b, _c, _d, _e, _f, _g, _h, _i, _targets)
     for section in sections:
         lines += ["", *section(figures)]
     runtime = _s(figures["runtime_s"])
@@ -337,9 +339,14 @@ def _h(figures: Figures) -> list[str]:
     ]
 
 
+def _i(figures: Figures) -> list[str]:
+    first, *rest = summary(figures["i"])
+    return [f"(i) {first}", *(f"  {line}" for line in rest)]
+
+
 def _targets(figures: Figures) -> list[str]:
     """The performance issue's targets, each against this run's figure."""
-    f, g, h, e = figures["f"], figures["g"], figures["h"], figures["e"]
+    f, g, h, e, i = (figures[k] for k in "fghei")
     startup = max(f["vs_import_typer"][n] for n in ("--version", "--help", "fit, missing file"))
     tables = h["correct_at_last_step"] == h["cold_correct_at_last_step"] and (
         max(h["largest_precision_gap"], h["largest_recall_gap"]) <= h["bar"]
@@ -360,6 +367,8 @@ def _targets(figures: Figures) -> list[str]:
          f"<= {FIT_PEAK_MIB:g} MiB", fit_peak <= FIT_PEAK_MIB),
         (f"  apkm.json of {e['demos']} demonstrations", f"{size:.1f} MiB",
          f"<= {APKM_MIB:g} MiB", size <= APKM_MIB),
+        (f"{i['actions']} actions, {i['demos']} demonstrations: fit + infer",
+         _s(i["fit_plus_infer_s"]), f"<= {i['target_s']:g} s", i["within_target"]),
         ("BIC no worse than scikit-learn, quality corpus", _pct(corpus),
          f">= {100 * BIC_SHARE:g} %", corpus >= BIC_SHARE),
     ]  # fmt: skip

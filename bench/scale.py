@@ -14,14 +14,11 @@ artefact; the digests are compared here and recorded.
 from __future__ import annotations
 
 import hashlib
-import os
 import shutil
-import subprocess
-import sys
-import tempfile
-import time
 from pathlib import Path
 from typing import Any, Final
+
+from whole import ttm_run
 
 DEMOS: Final = 10_000
 QUICK_DEMOS: Final = 1_000
@@ -29,32 +26,6 @@ SPEC: Final = Path("sample_logs/specs/motor_disassembly.toml")
 FOLDER: Final = Path("build/bench/scale")
 
 __all__ = ["DEMOS", "QUICK_DEMOS", "bench_scale"]
-
-
-def _ttm() -> list[str]:
-    """The command line of this interpreter's ttm-pipe (the venv's console script)."""
-    script = Path(sys.executable).with_name("ttm-pipe")
-    if script.exists():
-        return [str(script)]
-    return [sys.executable, "-c", "from pipeline.cli import main; main()"]
-
-
-def _run(*args: str | Path | int) -> dict[str, Any]:
-    """Run one ttm-pipe command; its wall time (s) and peak memory (KiB)."""
-    began = time.perf_counter()
-    # stderr to a file, not a pipe: os.wait4 reads nothing while it waits, and a stage
-    # that wrote more than a pipe's buffer would block forever.
-    with tempfile.TemporaryFile() as log:
-        command = [*_ttm(), *map(str, args)]
-        with subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=log) as process:  # noqa: S603 - our own command line
-            _, status, usage = os.wait4(process.pid, 0)
-            process.returncode = os.waitstatus_to_exitcode(status)
-        log.seek(0)
-        stderr = log.read().decode(errors="replace")
-    if process.returncode != 0:
-        msg = f"ttm-pipe {' '.join(map(str, args))} failed ({process.returncode}): {stderr}"
-        raise RuntimeError(msg)
-    return {"seconds": time.perf_counter() - began, "peak_kib": usage.ru_maxrss}
 
 
 def _digest(path: Path) -> str:
@@ -67,15 +38,19 @@ def bench_scale(quick: bool) -> dict[str, Any]:
     shutil.rmtree(FOLDER, ignore_errors=True)
     recordings = FOLDER / "synth"
     figures: dict[str, Any] = {"demos": demos}
-    figures["synth"] = _run("synth", SPEC, "-o", recordings, "--demos", demos, "--format", "mcap")
+    figures["synth"] = ttm_run(
+        "synth", SPEC, "-o", recordings, "--demos", demos, "--format", "mcap"
+    )
     runs = []
     # Both runs write to the same paths: the artefacts record the paths of their inputs.
     out = FOLDER / "run"
     for jobs in (1, 2):
         stages = {
-            "extract": _run("extract", recordings / "mcap", "-o", out / "keypoints.parquet"),
-            "fit": _run("fit", out / "keypoints.parquet", "-o", out / "apkm.json", "--jobs", jobs),
-            "infer": _run("infer", out / "apkm.json", "-o", out / "constraints.json"),
+            "extract": ttm_run("extract", recordings / "mcap", "-o", out / "keypoints.parquet"),
+            "fit": ttm_run(
+                "fit", out / "keypoints.parquet", "-o", out / "apkm.json", "--jobs", jobs
+            ),
+            "infer": ttm_run("infer", out / "apkm.json", "-o", out / "constraints.json"),
         }
         digests = {
             name: _digest(out / name)

@@ -35,7 +35,7 @@ import pyarrow.parquet as pq
 
 from pipeline.io.keypoints import read_keypoints, write_keypoints
 
-__all__ = ["bench_evaluation", "bench_fit_whole", "bench_startup", "run", "ttm"]
+__all__ = ["bench_evaluation", "bench_fit_whole", "bench_startup", "run", "ttm", "ttm_run"]
 
 FOLDER: Final = Path("build/bench/whole")
 MOTOR_TABLE: Final = Path("build/motor_disassembly/keypoints.parquet")
@@ -107,6 +107,15 @@ def run(
     return {"seconds": time.perf_counter() - began, "peak_kib": usage.ru_maxrss}
 
 
+def ttm_run(*args: str | Path | int) -> dict[str, Any]:
+    """Run ``ttm-pipe ARGS``; its wall time (s) and peak memory (KiB).
+
+    Raises:
+        RuntimeError: It failed.
+    """
+    return run([*ttm(), *args])
+
+
 # --- (f) -------------------------------------------------------------------------------
 
 
@@ -155,7 +164,7 @@ def first_demos(source: Path, demos: int, path: Path) -> int:
 
     read_keypoints(source)  # checks it
     table = pq.read_table(source)
-    kept = sorted(set(table.column("demo_id").to_pylist()))[:demos]
+    kept = sorted({str(d) for d in table.column("demo_id").to_pylist()})[:demos]
     subset = table.filter(pc.is_in(table.column("demo_id"), value_set=pa.array(kept)))
     path.parent.mkdir(parents=True, exist_ok=True)
     write_keypoints(subset, path)

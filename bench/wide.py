@@ -28,7 +28,7 @@ from pipeline.io.constraints import read_constraints
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
 from pipeline.model.scoring import score
-from scale import _run
+from whole import ttm_run
 
 SPEC: Final = Path(__file__).with_name("specs") / "cereals.toml"
 FOLDER: Final = Path("build/bench/wide")
@@ -51,8 +51,8 @@ def synthesise(folder: Path, spec: Path = SPEC) -> dict[str, Any]:
         return {}
     recordings = folder / "synth"
     return {
-        "synth": _run("synth", spec, "-o", recordings, "--format", "csv"),
-        "extract": _run("extract", recordings / "csv", "-o", table),
+        "synth": ttm_run("synth", spec, "-o", recordings, "--format", "csv"),
+        "extract": ttm_run("extract", recordings / "csv", "-o", table),
     }
 
 
@@ -95,10 +95,10 @@ def bench_wide(folder: Path = FOLDER) -> dict[str, Any]:
     constraints, symbolic = out / "constraints.json", out / "symbolic" / "constraints.json"
     stages = {
         "startup": _startup(),
-        "fit": _run("fit", table, "-o", apkm),
-        "fit_sklearn": _run("fit", table, "-o", reference, "--fitter", "sklearn"),
-        "infer": _run("infer", apkm, "-o", constraints),
-        "infer_symbolic": _run("infer", apkm, "-o", symbolic, "--method", "symbolic"),
+        "fit": ttm_run("fit", table, "-o", apkm),
+        "fit_sklearn": ttm_run("fit", table, "-o", reference, "--fitter", "sklearn"),
+        "infer": ttm_run("infer", apkm, "-o", constraints),
+        "infer_symbolic": ttm_run("infer", apkm, "-o", symbolic, "--method", "symbolic"),
     }
     figures["stages"] = stages
     model, _ = read_apkm(apkm)
