@@ -97,9 +97,12 @@ def test_synth_refuses_more_demonstrations_than_its_limit(cli: Cli, tmp_path: Pa
 
 
 def test_evaluate_refuses_more_scenarios_than_its_limit(cli: Cli, tmp_path: Path) -> None:
-    args = ("--truth", tmp_path / "t.json", "-o", tmp_path / "ev")
+    table, truth = tmp_path / "k.parquet", tmp_path / "t.json"
+    for unread in (table, truth):  # refused before either is read
+        unread.write_text("unread")
+    args = ("--truth", truth, "-o", tmp_path / "ev")
     too_many = str(MAX_EVALUATE_SCENARIOS + 1)
-    line = error_line(cli("evaluate", tmp_path / "k.parquet", *args, "--scenarios", too_many))
+    line = error_line(cli("evaluate", table, *args, "--scenarios", too_many))
     assert f"--scenarios may be at most {MAX_EVALUATE_SCENARIOS}" in line
 
 

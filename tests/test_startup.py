@@ -85,7 +85,7 @@ def test_a_command_given_a_file_imports_its_stage(tmp_path: Path) -> None:
     assert {"numpy", "pyarrow"} <= set(found)
     found, done = _heavy_imports("import pipeline; pipeline.learn")
     assert done.returncode == 0, done.stderr
-    assert {"numpy", "sklearn"} <= set(found)
+    assert {"numpy", "pandas"} <= set(found)
 
 
 def test_the_package_names_resolve_on_first_use() -> None:
