@@ -63,7 +63,7 @@ class Compared:
         def degrees(fits: Sequence[Sequence[Mixture]]) -> FloatArray:
             return allen_degrees_of(
                 [
-                    PairModel(
+                    PairModel.of(
                         *pair,
                         dict(zip(KEYPOINTS, sets, strict=True)),
                         dict(zip(KEYPOINTS, four, strict=True)),

@@ -24,6 +24,7 @@ __all__ = [
     "MAX_MODEL_SECONDS",
     "MAX_OBSERVATIONS",
     "MAX_PLAN_ACTIONS",
+    "MAX_SAMPLES_FILE_BYTES",
     "MAX_SAMPLES_PER_PAIR",
     "MAX_SPEC_SECONDS",
     "MAX_SYNTH_DEMOS",
@@ -50,6 +51,10 @@ keypoint differences, 32 bytes."""
 
 MAX_TOTAL_SAMPLES: Final = 50_000_000
 """Observation pairs of all action pairs together (1.6 GB of keypoint differences)."""
+
+MAX_SAMPLES_FILE_BYTES: Final = 1 << 31
+"""Bytes of an APKM's samples file (``apkm.samples.parquet``), read whole to check its
+SHA-256: :data:`MAX_TOTAL_SAMPLES` rows of four float64 differences and two pair ids."""
 
 MAX_PLAN_ACTIONS: Final = 300
 """Actions in one plan: the plan checks every pair of them for a forced overlap."""

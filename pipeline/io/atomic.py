@@ -14,7 +14,7 @@ from pathlib import Path
 
 from pipeline.errors import OutputError, UsageError
 
-__all__ = ["atomic_directory", "atomic_output", "check_destination"]
+__all__ = ["atomic_directory", "atomic_output", "atomic_outputs", "check_destination"]
 
 
 def check_destination(dest: Path, *, folder: bool = False) -> None:
@@ -81,6 +81,65 @@ def atomic_output(dest: Path) -> Iterator[Path]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+@contextlib.contextmanager
+def atomic_outputs(*dests: Path) -> Iterator[tuple[Path, ...]]:
+    """Yield a temporary path beside each of ``dests``; rename them in that order on success.
+
+    For files that belong together: the last is the one that refers to the others (by
+    digest), so a reader never finds it new while another is old. Any exception before
+    the renames removes every temporary file and changes no destination. One during
+    them (a rename that fails, Ctrl-C between two) removes the temporary files left and
+    the files already renamed that had no previous version, so that a first run leaves
+    all files or none; a previous version already replaced stays replaced, and its
+    referrer, still the old one, finds the digest changed.
+
+    Raises:
+        UsageError: A destination is a folder, or under a file (:func:`check_destination`).
+        OutputError: A destination's folder cannot be created or written.
+    """
+    for dest in dests:
+        check_destination(dest)
+    with contextlib.ExitStack() as stack:
+        temporaries = tuple(stack.enter_context(_temporary(dest)) for dest in dests)
+        try:
+            yield temporaries
+        except OSError as err:
+            named = Path(os.fsdecode(err.filename)) if err.filename is not None else None
+            at = [d for t, d in zip(temporaries, dests, strict=True) if t == named]
+            dest = at[0] if at else dests[-1]
+            raise OutputError(dest, _reason(err, dest)) from err
+        fresh = [not dest.exists() for dest in dests]
+        done = 0
+        try:
+            for tmp, dest in zip(temporaries, dests, strict=True):
+                tmp.replace(dest)
+                done += 1
+        except BaseException as err:
+            for dest, new in zip(dests[:done], fresh[:done], strict=True):
+                if new:
+                    dest.unlink(missing_ok=True)
+            if isinstance(err, OSError):
+                raise OutputError(dests[done], _reason(err, dests[done])) from err
+            raise
+
+
+@contextlib.contextmanager
+def _temporary(dest: Path) -> Iterator[Path]:
+    """A temporary file beside ``dest``, removed on leaving unless renamed away."""
+    try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+    except OSError as err:
+        raise OutputError(dest, _reason(err, dest)) from err
+    os.close(fd)
+    tmp = Path(name)
+    tmp.chmod(0o644)  # mkstemp makes the file private (0600); an artefact is an ordinary file
+    try:
+        yield tmp
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def _reason(err: OSError, dest: Path) -> str:

@@ -14,7 +14,8 @@ from typing import Any, Final
 
 __all__ = ["json_artefact_kinds", "kind_with_article", "load_json_contract", "schemas_dir"]
 
-_NAMES: Final = {"apkm": "APKM"}  # kinds of artefact that are written otherwise in text
+# Kinds of artefact that are written otherwise in text.
+_NAMES: Final = {"apkm": "APKM", "apkm_samples": "APKM samples"}
 
 
 @cache

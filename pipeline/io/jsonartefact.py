@@ -2,9 +2,9 @@
 
 Every JSON artefact has a JSON Schema in ``schemas/`` and a ``"schema": "<name>/<version>"``
 tag. Reading checks the tag first (a clear "wrong version" beats a list of schema
-errors), then the schema, and names the key at fault; writing validates too (a failure
-there is a bug) and goes through a temporary file. Keys are written in a fixed order and
-floats by ``repr``, so the same artefact always gives the same bytes.
+errors), then the schema on every value, and names the key at fault; writing validates
+too (a failure there is a bug) and goes through a temporary file. Keys are written in a
+fixed order and floats by ``repr``, so the same artefact always gives the same bytes.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from pipeline.io.files import read_whole
 __all__ = [
     "artefact_tag",
     "artefact_tag_of",
+    "json_artefact_text",
     "non_finite_key",
     "plain",
     "read_json_artefact",
@@ -36,7 +37,6 @@ __all__ = [
 ]
 
 
-_BULK: Final = 16  # numeric lists longer than this are validated by representatives
 _FLOAT_MAX: Final = sys.float_info.max
 
 
@@ -45,41 +45,8 @@ def _validator(contract: str) -> Draft202012Validator:
     return Draft202012Validator(load_json_contract(contract))
 
 
-def _skeleton(value: Any) -> Any:  # noqa: ANN401 - any JSON value
-    """``value`` with each long list of plain numbers cut to its extremes, per type.
-
-    jsonschema checks a number in tens of microseconds: the millions of samples of a
-    large ``apkm.json`` would take minutes. A list of ints (or floats) satisfies a
-    type, ``minimum`` or ``maximum`` constraint on its items iff its least and greatest
-    items do, so the schema sees those (and any NaN or infinity) instead, padded to
-    ``_BULK + 1`` items so that ``minItems`` and ``maxItems`` up to ``_BULK`` judge as
-    on the whole list. No contract puts ``uniqueItems`` on a list of numbers.
-    """
-    if isinstance(value, dict):
-        return {k: _skeleton(v) for k, v in value.items()}
-    if not isinstance(value, list):
-        return value
-    if len(value) > _BULK:
-        kinds = {type(v) for v in value}
-        if kinds and kinds <= {int, float}:
-            kept: list[Any] = []
-            for kind in sorted(kinds, key=lambda k: k.__name__):
-                items = [v for v in value if type(v) is kind]
-                # Every int is finite; math.isfinite(int) overflows beyond 1e308.
-                finite = items if kind is int else [v for v in items if math.isfinite(v)]
-                kept += [min(finite), max(finite)] if finite else []
-                kept += [v for v in items if not math.isfinite(v)][:1]
-            # Still longer than _BULK, so that a maxItems of at most _BULK still fails.
-            return kept + [kept[0]] * (_BULK + 1 - len(kept))
-    return [_skeleton(v) for v in value]
-
-
-def _first_error(doc: dict[str, Any], contract: str) -> ValidationError | None:
-    return _schema_error(_skeleton(doc), contract)
-
-
-def _schema_error(skeleton: Any, contract: str) -> ValidationError | None:  # noqa: ANN401 - any JSON value
-    error: ValidationError | None = best_match(_validator(contract).iter_errors(skeleton))
+def _schema_error(doc: Any, contract: str) -> ValidationError | None:  # noqa: ANN401 - any JSON value
+    error: ValidationError | None = best_match(_validator(contract).iter_errors(doc))
     return error
 
 
@@ -88,9 +55,7 @@ def non_finite_key(value: Any, where: str = "") -> str | None:  # noqa: ANN401 -
 
     Python's json reads NaN, Infinity and 1e999 (as inf), which RFC 8259 has not, TOML
     has nan and inf, and JSON Schema's ``minimum`` lets NaN through; an int beyond
-    1.8e308 overflows a float. Artefacts are checked on their skeleton
-    (:func:`_skeleton` keeps every list's extremes and non-finite items), so the key
-    names at most the list that holds such a number.
+    1.8e308 overflows a float.
 
     >>> non_finite_key({"a": [1.0, {"b": float("nan")}]})
     'a/1/b'
@@ -142,8 +107,26 @@ def artefact_tag(path: Path) -> str | None:
         return None
 
 
-def read_json_artefact(path: Path, contract: str, tag: str) -> dict[str, Any]:
+def _older(found: object, tag: str) -> bool:
+    """Whether ``found`` is the tag of an earlier version of ``tag``'s kind.
+
+    >>> _older("apkm/1", "apkm/2"), _older("apkm/3", "apkm/2"), _older("truth/1", "apkm/2")
+    (True, False, False)
+    """
+    if not isinstance(found, str):
+        return False
+    kind, _, version = found.partition("/")
+    ours, _, current = tag.partition("/")
+    return kind == ours and version.isdigit() and current.isdigit() and int(version) < int(current)
+
+
+def read_json_artefact(
+    path: Path, contract: str, tag: str, *, remedy: str = "write it again with this one"
+) -> dict[str, Any]:
     """Read ``path`` and check it against ``schemas/<contract>`` and its ``tag``.
+
+    A file of an earlier version of the same kind is named as such, with ``remedy``
+    (what to run to make it anew).
 
     Raises:
         InputError: Missing, not JSON, of another kind or version, or not matching the
@@ -160,19 +143,35 @@ def read_json_artefact(path: Path, contract: str, tag: str) -> dict[str, Any]:
     found = doc.get("schema") if isinstance(doc, dict) else None
     if found != tag:
         kind = tag.split("/", maxsplit=1)[0]
-        what = kind_with_article(kind, "file")
-        msg = f"not {what} of version {tag} (its schema tag is {found!r})"
+        if _older(found, tag):
+            msg = f"written by an older ttm-pipe ({found}; this one reads {tag}); {remedy}"
+        else:
+            what = kind_with_article(kind, "file")
+            msg = f"not {what} of version {tag} (its schema tag is {found!r})"
         raise InputError(path, msg, "schema")
-    skeleton = _skeleton(doc)
-    if (bad := non_finite_key(skeleton)) is not None:
+    if (bad := non_finite_key(doc)) is not None:
         msg = "holds a number that is NaN, infinite or beyond the float range"
         raise InputError(path, msg, bad or "top level")
-    error = _schema_error(skeleton, contract)
+    error = _schema_error(doc, contract)
     if error is not None:
         where = "/".join(str(p) for p in error.absolute_path) or "top level"
         raise InputError(path, f"does not match {contract}: {error.message}", where)
     result: dict[str, Any] = doc
     return result
+
+
+def json_artefact_text(doc: dict[str, Any], contract: str) -> str:
+    """``doc`` as the text of its file, once validated against ``schemas/<contract>``.
+
+    Raises:
+        ValueError: ``doc`` breaks the schema (a bug of the caller).
+    """
+    error = _schema_error(doc, contract)
+    if error is not None:
+        where = "/".join(str(p) for p in error.absolute_path) or "top level"
+        msg = f"artefact breaks {contract} at {where}: {error.message}"
+        raise ValueError(msg)
+    return json.dumps(doc, indent=1, allow_nan=False) + "\n"
 
 
 def write_json_artefact(doc: dict[str, Any], path: Path, contract: str) -> None:
@@ -182,13 +181,9 @@ def write_json_artefact(doc: dict[str, Any], path: Path, contract: str) -> None:
         ValueError: ``doc`` breaks the schema (a bug of the caller).
         OutputError: The file cannot be written.
     """
-    error = _first_error(doc, contract)
-    if error is not None:
-        where = "/".join(str(p) for p in error.absolute_path) or "top level"
-        msg = f"artefact breaks {contract} at {where}: {error.message}"
-        raise ValueError(msg)
+    text = json_artefact_text(doc, contract)
     with atomic_output(path) as tmp:
-        tmp.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+        tmp.write_text(text, encoding="utf-8")
 
 
 def plain(value: Any) -> Any:  # noqa: ANN401 - parameters are free-form JSON

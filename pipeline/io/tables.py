@@ -13,21 +13,29 @@ from pipeline.io.contracts import kind_with_article
 __all__ = ["read_tagged_table"]
 
 
-def read_tagged_table(
-    path: Path, kind: str, tag: str, schema: pa.Schema, contract: str
+def read_tagged_table(  # noqa: PLR0913 - the contract's four facts, and the bytes
+    path: Path,
+    kind: str,
+    tag: str,
+    schema: pa.Schema,
+    contract: str,
+    *,
+    data: bytes | None = None,
 ) -> pa.Table:
     """Read ``path`` and check it is a ``kind`` table of version ``tag`` with ``schema``.
 
     Every table we write records its contract's ``name/version`` under the
     ``ttm.schema`` metadata key; ``contract`` names the schema file in messages.
+    ``data``, if given, is the file's content already read (and checked), parsed
+    instead of reading ``path`` again.
 
     Raises:
         InputError: The file is missing, not Parquet, of another tag or other columns.
     """
-    if not path.is_file():
+    if data is None and not path.is_file():
         raise InputError(path, "no such file")
     try:
-        table = pq.read_table(path)
+        table = pq.read_table(path if data is None else pa.BufferReader(data))
     except (pa.ArrowException, OSError) as err:
         raise InputError(path, f"not a readable Parquet file: {err}") from err
     metadata = table.schema.metadata or {}

@@ -9,11 +9,15 @@ an observation of a1 and o_k one of a2. Each of the four sample sets gets a 1-D 
 
 The samples stay in the model, aligned by observation pair (row i of each set comes
 from the same two observations): the pure-symbolic baseline classifies them crisply.
+The APKM method needs only their number and range (:attr:`PairModel.n`,
+:attr:`PairModel.support`), which a model keeps apart from them: a model read back from
+its files carries the samples as a mapping that loads them on first use
+(:mod:`pipeline.io.apkm`), and inference by the APKM method never touches it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from itertools import combinations
@@ -32,10 +36,13 @@ __all__ = [
     "APKM",
     "DurationStats",
     "Mapper",
+    "MirroredSamples",
     "PairModel",
+    "Support",
     "fit_apkm",
     "keypoint_differences",
     "mirror_samples",
+    "sample_support",
 ]
 
 
@@ -97,6 +104,21 @@ class DurationStats:
     hands: Mapping[str, int] = field(default_factory=dict)
 
 
+Support = tuple[float, float]
+"""The least and the greatest sample of a set (s); ``(-inf, inf)`` for an empty set."""
+
+
+def sample_support(samples: Mapping[Keypoints, NDArray[np.float64]]) -> dict[Keypoints, Support]:
+    """The support of each of the four sets: what inference cuts each GMM to."""
+    return {k: _support(np.asarray(samples[k], dtype=np.float64)) for k in KEYPOINTS}
+
+
+def _support(values: NDArray[np.float64]) -> Support:
+    if not len(values):
+        return -np.inf, np.inf
+    return float(np.min(values)), float(np.max(values))
+
+
 @dataclass(frozen=True, slots=True)
 class PairModel:
     """The APKM of one ordered action pair.
@@ -104,27 +126,79 @@ class PairModel:
     Attributes:
         a1, a2: The actions.
         samples: keypoints -> (m,) differences in seconds, aligned by observation pair.
+            Only the baseline and the GMM pictures read them; a model read from its
+            files loads them on first access (which may then raise the reader's error).
         mixtures: keypoints -> the GMM of those samples.
+        n: Number of observation pairs, ``m``.
+        support: keypoints -> the least and greatest of those samples.
+
+    :meth:`of` derives ``n`` and ``support`` from the samples.
     """
 
     a1: str
     a2: str
     samples: Mapping[Keypoints, NDArray[np.float64]]
     mixtures: Mapping[Keypoints, Mixture]
+    n: int
+    support: Mapping[Keypoints, Support]
 
-    @property
-    def n(self) -> int:
-        """Number of observation pairs."""
-        return len(self.samples["ss"])
+    @classmethod
+    def of(
+        cls,
+        a1: str,
+        a2: str,
+        samples: Mapping[Keypoints, NDArray[np.float64]],
+        mixtures: Mapping[Keypoints, Mixture],
+    ) -> PairModel:
+        """The model of (a1, a2) with samples in memory: ``n`` and ``support`` from them."""
+        return cls(a1, a2, samples, mixtures, len(samples["ss"]), sample_support(samples))
 
     def mirrored(self) -> PairModel:
-        """The APKM of (a2, a1): each set negated and moved to its mirrored keypoints."""
+        """The APKM of (a2, a1): each set negated and moved to its mirrored keypoints.
+
+        The samples are mirrored as they are read (:class:`MirroredSamples`), so that
+        mirroring a model read from its files does not load them.
+        """
+        support = {}
+        for k in KEYPOINTS:
+            low, high = self.support[mirror(k)]
+            support[k] = (-high, -low)
         return PairModel(
             self.a2,
             self.a1,
-            {k: -self.samples[mirror(k)] for k in KEYPOINTS},
+            MirroredSamples(self.samples),
             {k: _negated(self.mixtures[mirror(k)]) for k in KEYPOINTS},
+            self.n,
+            support,
         )
+
+
+class MirroredSamples(Mapping[Keypoints, NDArray[np.float64]]):
+    """The samples of (a2, a1), read off those of (a1, a2) key by key, when asked."""
+
+    __slots__ = ("_samples",)
+
+    def __init__(self, samples: Mapping[Keypoints, NDArray[np.float64]]) -> None:
+        """Mirror ``samples``, the sets of (a1, a2)."""
+        self._samples = samples
+
+    def __getitem__(self, key: Keypoints) -> NDArray[np.float64]:
+        """The set of ``key``: minus the set of its mirror."""
+        if key not in KEYPOINTS:
+            raise KeyError(key)
+        return -self._samples[mirror(key)]
+
+    def __contains__(self, key: object) -> bool:
+        """Whether ``key`` is one of the four keypoints (without reading a set)."""
+        return key in KEYPOINTS
+
+    def __iter__(self) -> Iterator[Keypoints]:
+        """The four keypoints."""
+        return iter(KEYPOINTS)
+
+    def __len__(self) -> int:
+        """Four."""
+        return len(KEYPOINTS)
 
 
 def _negated(m: Mixture) -> Mixture:
@@ -286,7 +360,7 @@ def fit_apkm(  # noqa: PLR0913 - the four parallel columns of the observations
     for chunk, mixtures in zip(chunks, fitted, strict=True):
         for i, ((a1, a2), samples) in enumerate(chunk):
             four = dict(zip(KEYPOINTS, mixtures[4 * i : 4 * i + 4], strict=True))
-            pairs[(a1, a2)] = PairModel(a1, a2, samples, four)
+            pairs[(a1, a2)] = PairModel.of(a1, a2, samples, four)
     durations = {}
     actions = np.asarray(action)
     length = np.asarray(end, dtype=np.float64) - np.asarray(start, dtype=np.float64)

@@ -251,12 +251,6 @@ _MIRROR_KEYS: Final = np.array([_KEY_INDEX[mirror(k)] for k in KEYPOINTS])
 _FLIPPED: Final = np.array([2, 1, 0])
 
 
-def _range(samples: NDArray[np.float64]) -> tuple[float, float]:
-    if not len(samples):
-        return -np.inf, np.inf
-    return float(np.min(samples)), float(np.max(samples))
-
-
 def allen_degrees_of(
     pairs: Sequence[PairModel], eps: float = DEFAULT_EPSILON, resolution: float = 0.0
 ) -> NDArray[np.float64]:
@@ -270,9 +264,10 @@ def allen_degrees_of(
     Raises:
         ValueError: ``eps`` is negative or NaN.
     """
-    support = np.array(
-        [_range(p.samples[k]) for p in pairs for k in KEYPOINTS], dtype=np.float64
-    ).reshape(-1, 2)
+    # The samples' range, not the samples: inference reads no sample.
+    support = np.array([p.support[k] for p in pairs for k in KEYPOINTS], dtype=np.float64).reshape(
+        -1, 2
+    )
     mixtures = [p.mixtures[k] for p in pairs for k in KEYPOINTS]
     points = _point_degrees_of(mixtures, eps, support, resolution).reshape(
         len(pairs), len(KEYPOINTS), 3

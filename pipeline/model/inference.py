@@ -424,7 +424,7 @@ def find_ssttcs(
             i = select_component(m, conditions[k], epsilon)
             if i is not None:
                 mean, std, weight = (float(a[i]) for a in (m.means, m.stds, m.weights))
-                n = len(pair.samples[k])
+                n = pair.n
                 name = KEYPOINT_NAMES[k]
                 found.append(SSTTC(c.a1, c.a2, c.relation, name, mean, std, weight, n))
     return tuple(found)

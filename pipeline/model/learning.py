@@ -234,7 +234,7 @@ class Learner:
         if "apkm" in self.config.methods and grown:
             self._fit(grown, samples)
         models = [
-            PairModel(*p, samples[p], self.mixtures(*p) if p in self._mixtures else {})
+            PairModel.of(*p, samples[p], self.mixtures(*p) if p in self._mixtures else {})
             for p in grown
         ]
         if "apkm" in self._degrees:
