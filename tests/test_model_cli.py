@@ -21,19 +21,27 @@ from itertools import product
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
 import pytest
 from conftest import S, error_line
 from jsonschema import Draft202012Validator
 from typer.testing import Result
 
+from pipeline.io.apkm import read_apkm, samples_schema, write_apkm
+from pipeline.io.digest import sha256_of
+from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import write_truth
 from pipeline.io.writers import write_csv
 from pipeline.model.actions import Observation
+from pipeline.model.allen import KEYPOINTS, mirror
 from pipeline.model.mixture import DEFAULT_MIN_STD
 from pipeline.model.truth import Truth, TruthConstraint
 from pipeline.stages.extract import extract
-from pipeline.stages.fit import fit
+from pipeline.stages.fit import fit, fit_table
 
 Cli = Callable[..., Result]
 
@@ -246,9 +254,13 @@ def test_fit_of_a_single_demonstration_gives_one_component_per_set_at_the_floor(
         f"fit: 15 action pairs of 6 actions from 1 demonstration -> {out}"
     ]
     doc = valid(out, "apkm.schema.json")
+    samples = pq.read_table(out.with_name("apkm.samples.parquet")).to_pandas()
     for pair in doc["pairs"]:
+        rows = samples[(samples["a1"] == pair["a1"]) & (samples["a2"] == pair["a2"])]
+        assert len(rows) == pair["n"] == 1
         for key, gmm in pair["gmms"].items():
-            [value] = pair["samples"][key]
+            [value] = rows[key].tolist()
+            assert pair["support"][key] == [value, value]
             assert gmm["weights"] == [1.0]
             assert gmm["means"] == [pytest.approx(value, abs=1e-9)]
             assert gmm["stds"] == [DEFAULT_MIN_STD]
@@ -269,11 +281,17 @@ def test_fit_twice_gives_identical_bytes(cli: Cli, built: Built, tmp_path: Path)
     ok(cli("fit", built.keypoints, "-o", first))
     ok(cli("fit", built.keypoints, "-o", second))
     assert first.read_bytes() == second.read_bytes()
+    samples = [p.with_name("apkm.samples.parquet").read_bytes() for p in (first, second)]
+    assert samples[0] == samples[1]
     # The stage called directly (the module's fixture) writes the same bytes too; its
-    # input's path is relative to the output's folder, so the same one beside it.
+    # input's path is relative to the output's folder, so the same one beside it, and
+    # its samples file is named after it.
     third = built.apkm.with_name("apkm_cli.json")
     ok(cli("fit", built.keypoints, "-o", third))
-    assert third.read_bytes() == built.apkm.read_bytes()
+    sidecar = built.apkm.with_name("apkm_cli.samples.parquet")
+    assert sidecar.read_bytes() == built.apkm.with_name("apkm.samples.parquet").read_bytes()
+    renamed = third.read_bytes().replace(b'"apkm_cli.samples.parquet"', b'"apkm.samples.parquet"')
+    assert renamed == built.apkm.read_bytes()
 
 
 def test_fit_with_the_sklearn_fitter_records_it_and_infers_the_same_sttcs(
@@ -332,6 +350,171 @@ def test_infer_records_epsilon_and_tau_and_keeps_no_sttc_below_tau(
     assert all(c["degree"] >= 0.8 for c in doc["sttcs"])
 
 
+# --- the samples file ------------------------------------------------------------------
+
+
+def copied(built: Built, folder: Path) -> tuple[Path, Path]:
+    """``apkm.json`` and its samples file copied into ``folder``, with the keypoints."""
+    folder.mkdir(parents=True, exist_ok=True)
+    shutil.copy(built.keypoints, folder / "keypoints.parquet")
+    for name in ("apkm.json", "apkm.samples.parquet"):
+        shutil.copy(built.apkm.with_name(name), folder / name)
+    return folder / "apkm.json", folder / "apkm.samples.parquet"
+
+
+def test_the_samples_file_holds_every_observation_pair_and_reads_back_as_fitted(
+    built: Built, tmp_path: Path
+) -> None:
+    fitted = fit_table(read_keypoints(built.keypoints))
+    path = tmp_path / "apkm.json"
+    write_apkm(fitted, path, {"path": "keypoints.parquet", "sha256": "0" * 64})
+    doc = valid(path, "apkm.schema.json")
+    sidecar = tmp_path / "apkm.samples.parquet"
+    assert doc["samples"] == {"path": sidecar.name, "sha256": sha256_of(sidecar)}
+    table = pq.read_table(sidecar)
+    assert table.schema.remove_metadata().equals(samples_schema())
+    assert table.num_rows == sum(p.n for p in fitted.pairs.values())
+    read, _ = read_apkm(path)
+    assert read.pairs.keys() == fitted.pairs.keys()
+    for key, pair in fitted.pairs.items():
+        back = read.pairs[key]
+        assert (back.n, dict(back.support)) == (pair.n, dict(pair.support))
+        for k in KEYPOINTS:
+            assert back.samples[k].tolist() == pair.samples[k].tolist()
+            assert back.mixtures[k].means.tolist() == pair.mixtures[k].means.tolist()
+            # The mirror reads the same file, negated.
+            mirrored = read.pair(key[1], key[0])
+            assert mirrored is not None
+            assert mirrored.samples[k].tolist() == (-pair.samples[mirror(k)]).tolist()
+
+
+def test_infer_by_the_apkm_method_never_reads_the_samples_file(
+    cli: Cli, built: Built, tmp_path: Path
+) -> None:
+    apkm, sidecar = copied(built, tmp_path / "model")
+    constraints = apkm.with_name("constraints.json")
+    ok(cli("infer", apkm, "-o", constraints))
+    ok(cli("infer", apkm, "-o", tmp_path / "symbolic.json", "--method", "symbolic"))
+    expected = constraints.read_bytes()
+    sidecar.unlink()
+    ok(cli("infer", apkm, "-o", constraints))
+    assert constraints.read_bytes() == expected
+    # The baseline and the report's GMM pictures do need it, and name it.
+    out = tmp_path / "out" / "constraints.json"
+    line = fails_cleanly(cli, out, "infer", apkm, "--method", "symbolic")
+    assert line == (
+        f"error: {sidecar}: no such file (the keypoint differences of apkm.json); "
+        "refit it (ttm-pipe fit KEYPOINTS -o APKM)"
+    )
+    report = tmp_path / "report"
+    assert error_line(cli("report", constraints, "-o", report)) == line
+    assert not report.exists()
+
+
+def test_a_samples_file_changed_since_the_fit_is_refused_by_its_sha256(
+    cli: Cli, built: Built, tmp_path: Path
+) -> None:
+    apkm, sidecar = copied(built, tmp_path / "model")
+    data = bytearray(sidecar.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    sidecar.write_bytes(bytes(data))
+    recorded = json.loads(apkm.read_text(encoding="utf-8"))["samples"]["sha256"]
+    out = tmp_path / "out" / "constraints.json"
+    line = fails_cleanly(cli, out, "infer", apkm, "--method", "symbolic")
+    assert line == (
+        f"error: {sidecar}: SHA-256 {sha256(data).hexdigest()} is not the {recorded} "
+        "apkm.json records: changed since the fit; refit it (ttm-pipe fit KEYPOINTS -o APKM)"
+    )
+
+
+def recorded_as(apkm: Path, table: pa.Table) -> Path:
+    """Replace the samples file of ``apkm`` by ``table``, its digest recorded in ``apkm``."""
+    sidecar = apkm.with_name("apkm.samples.parquet")
+    pq.write_table(table, sidecar)
+    doc = json.loads(apkm.read_text(encoding="utf-8"))
+    doc["samples"]["sha256"] = sha256_of(sidecar)
+    apkm.write_text(json.dumps(doc), encoding="utf-8")
+    return sidecar
+
+
+def test_a_samples_file_of_other_columns_is_refused(
+    cli: Cli, built: Built, tmp_path: Path
+) -> None:
+    apkm, sidecar = copied(built, tmp_path / "model")
+    table = pq.read_table(sidecar)
+    recorded_as(apkm, table.drop_columns(["ee"]))
+    out = tmp_path / "out" / "constraints.json"
+    line = fails_cleanly(cli, out, "infer", apkm, "--method", "symbolic")
+    assert line.startswith(f"error: {sidecar}: columns do not match apkm_samples.schema.json: ")
+    recorded_as(apkm, table.replace_schema_metadata({}))
+    again = tmp_path / "again" / "constraints.json"
+    line = fails_cleanly(cli, again, "infer", apkm, "--method", "symbolic")
+    assert line == (
+        f"error: {sidecar}: not an APKM samples table of version apkm_samples/1 "
+        "(found 'no tag')"
+    )
+
+
+def difference(name: str) -> pa.Field:
+    return pa.field(name, pa.float64(), nullable=False)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda t: t.slice(1), "rows; apkm.json records"),
+        (lambda t: t.take(list(range(t.num_rows))[::-1]), "not the pairs apkm.json lists"),
+        (
+            lambda t: t.set_column(2, difference("ss"), pc.add(t.column("ss"), 1.0)),
+            "the range of ss is not the one apkm.json records",
+        ),
+        (
+            lambda t: t.set_column(5, difference("ee"), pc.multiply(t.column("ee"), np.nan)),
+            "column ee: holds a difference that is NaN or infinite",
+        ),
+    ],
+    ids=["a row short", "pairs reordered", "another range", "nan"],
+)
+def test_a_samples_file_that_does_not_match_its_apkm_is_refused(
+    cli: Cli,
+    built: Built,
+    tmp_path: Path,
+    change: Callable[[pa.Table], pa.Table],
+    message: str,
+) -> None:
+    apkm, sidecar = copied(built, tmp_path / "model")
+    recorded_as(apkm, change(pq.read_table(sidecar)))
+    out = tmp_path / "out" / "constraints.json"
+    line = fails_cleanly(cli, out, "infer", apkm, "--method", "symbolic")
+    assert line.startswith(f"error: {sidecar}: ")
+    assert message in line
+
+
+def test_an_apkm_file_names_its_samples_file_in_its_own_folder_only(
+    cli: Cli, built: Built, tmp_path: Path
+) -> None:
+    apkm, _ = copied(built, tmp_path / "model")
+    doc = json.loads(apkm.read_text(encoding="utf-8"))
+    doc["samples"]["path"] = "../elsewhere.parquet"
+    apkm.write_text(json.dumps(doc), encoding="utf-8")
+    out = tmp_path / "out" / "constraints.json"
+    line = fails_cleanly(cli, out, "infer", apkm)
+    assert line.startswith(f"error: {apkm}: samples/path: does not match apkm.schema.json")
+
+
+def test_fit_writes_neither_file_when_the_samples_file_cannot_be_written(
+    cli: Cli, built: Built, tmp_path: Path
+) -> None:
+    out = tmp_path / "out" / "apkm.json"
+    (tmp_path / "out" / "apkm.samples.parquet").mkdir(parents=True)
+    line = error_line(cli("fit", built.keypoints, "-o", out))
+    assert line == (
+        f"error: {out.with_name('apkm.samples.parquet')}: is a directory; "
+        "give the path of the file to write"
+    )
+    assert sorted(p.name for p in out.parent.iterdir()) == ["apkm.samples.parquet"]
+
+
 # --- errors ------------------------------------------------------------------------------
 
 
@@ -352,12 +535,30 @@ def test_infer_rejects_an_apkm_file_of_another_version(
     cli: Cli, built: Built, tmp_path: Path
 ) -> None:
     doc = json.loads(built.apkm.read_text(encoding="utf-8"))
+    newer = tmp_path / "apkm.json"
+    newer.write_text(json.dumps(doc | {"schema": "apkm/3"}), encoding="utf-8")
+    line = fails_cleanly(cli, tmp_path / "out" / "constraints.json", "infer", newer)
+    assert line.startswith(f"error: {newer}: schema: ")
+    assert "version apkm/2" in line
+    assert "'apkm/3'" in line
+
+
+def test_infer_rejects_an_apkm_file_of_an_older_version_saying_to_refit(
+    cli: Cli, built: Built, tmp_path: Path
+) -> None:
+    # An apkm/1 file: the differences inline, in each pair's samples lists.
+    doc = json.loads(built.apkm.read_text(encoding="utf-8"))
+    del doc["samples"]
+    for pair in doc["pairs"]:
+        pair["samples"] = {k: [low, high] for k, (low, high) in pair.pop("support").items()}
+        del pair["n"]
     old = tmp_path / "apkm.json"
-    old.write_text(json.dumps(doc | {"schema": "apkm/0"}), encoding="utf-8")
+    old.write_text(json.dumps(doc | {"schema": "apkm/1"}), encoding="utf-8")
     line = fails_cleanly(cli, tmp_path / "out" / "constraints.json", "infer", old)
-    assert line.startswith(f"error: {old}: schema: ")
-    assert "version apkm/1" in line
-    assert "'apkm/0'" in line
+    assert line == (
+        f"error: {old}: schema: written by an older ttm-pipe (apkm/1; this one reads "
+        "apkm/2); refit it (ttm-pipe fit KEYPOINTS -o APKM)"
+    )
 
 
 def test_infer_rejects_an_apkm_file_that_breaks_the_schema_naming_the_key(

@@ -24,7 +24,7 @@ import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
 from pipeline.errors import InputError
-from pipeline.io.atomic import atomic_outputs
+from pipeline.io.atomic import atomic_outputs, check_destination
 from pipeline.io.contracts import load_json_contract
 from pipeline.io.digest import sha256_of
 from pipeline.io.files import read_whole
@@ -185,6 +185,7 @@ def write_apkm(apkm: APKM, path: Path, source: InputRef) -> None:
         UsageError: A destination is a folder, or under a file.
         OutputError: A file cannot be written.
     """
+    check_destination(path)  # a mistaken -o is named as given, before its samples file
     pairs = [p for _, p in sorted(apkm.pairs.items())]
     table = _samples_table(pairs)
     sidecar = samples_path(path)

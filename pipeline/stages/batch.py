@@ -66,6 +66,7 @@ _NAME_LIMIT: Final = 80  # characters of a folder name: far below every file sys
 _OUTPUTS: Final = (
     "keypoints.parquet",
     "apkm.json",
+    "apkm.samples.parquet",
     "constraints.json",
     "report/report.html",
     "validation/report.html",

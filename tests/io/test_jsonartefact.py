@@ -1,11 +1,9 @@
-"""JSON artefacts are validated by a skeleton of their long number lists: same verdicts.
+"""JSON artefacts are checked against their schema value by value; wrong kinds are named.
 
-And a file of another kind is named as the kind it is not, with the right article.
-
-A large ``apkm.json`` holds millions of samples; the schema sees each long list of
-numbers as its extremes per type (see ``_skeleton``). The property: for any list and
-any of the constraints our contracts put on number lists, the skeleton is valid exactly
-when the whole list is.
+The check is exact: no artefact holds the bulk of a fit any more (the keypoint
+differences are a Parquet file beside ``apkm.json``), so every item of every list is
+seen and the error names the item at fault. A file of another kind is named as the kind
+it is not, with the right article, and one of an older version of the same kind says so.
 """
 
 from __future__ import annotations
@@ -18,60 +16,73 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
-from jsonschema import Draft202012Validator
 
 from pipeline.errors import InputError
 from pipeline.io.apkm import read_apkm
 from pipeline.io.constraints import read_constraints
 from pipeline.io.evaluation import read_evaluation_run
-from pipeline.io.jsonartefact import _skeleton
+from pipeline.io.jsonartefact import read_json_artefact
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.plan import read_plan
 from pipeline.io.truth import read_truth
 
-numbers = st.one_of(
-    st.integers(-(10**6), 10**6),
-    st.floats(allow_nan=True, allow_infinity=True),
-    st.booleans(),
-)
+
+def _gmm(weights: list[Any]) -> dict[str, Any]:
+    size = len(weights)
+    return {
+        "weights": weights,
+        "means": [0.0] * size,
+        "stds": [1.0] * size,
+        "n": 5,
+        "bic": [0.0],
+        "converged": True,
+    }
 
 
-@st.composite
-def schemas(draw: st.DrawFn) -> dict[str, Any]:
-    items: dict[str, Any] = {"type": draw(st.sampled_from(["number", "integer"]))}
-    for key in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
-        if draw(st.booleans()):
-            items[key] = draw(st.integers(-5, 5))
-    schema: dict[str, Any] = {"type": "array", "items": items}
-    for key in ("minItems", "maxItems"):
-        if draw(st.booleans()):
-            schema[key] = draw(st.integers(0, 30))
-    return schema
+def test_the_schema_sees_every_item_of_a_long_number_list(tmp_path: Path) -> None:
+    weights: list[Any] = [1 / 40] * 40
+    weights[27] = 1.5  # beyond the maximum of 1, between the list's extremes of old
+    doc = {
+        "schema": "apkm/2",
+        "parameters": {},
+        "input": {"path": "k.parquet", "sha256": "0" * 64},
+        "samples": {"path": "apkm.samples.parquet", "sha256": "0" * 64},
+        "actions": ["a", "b"],
+        "durations": {},
+        "pairs": [
+            {
+                "a1": "a",
+                "a2": "b",
+                "n": 5,
+                "support": {k: [0.0, 1.0] for k in ("ss", "se", "es", "ee")},
+                "gmms": {k: _gmm(weights) for k in ("ss", "se", "es", "ee")},
+            }
+        ],
+    }
+    path = tmp_path / "apkm.json"
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    with pytest.raises(InputError) as caught:
+        read_json_artefact(path, "apkm.schema.json", "apkm/2")
+    assert caught.value.record == "pairs/0/gmms/ss/weights/27"
+    assert "1.5 is greater than the maximum of 1" in caught.value.reason
 
 
-@given(st.lists(numbers, max_size=60), schemas())
-def test_the_skeleton_of_a_number_list_is_valid_exactly_when_the_list_is(
-    values: list[Any], schema: dict[str, Any]
-) -> None:
-    validator = Draft202012Validator(schema)
-    assert validator.is_valid(_skeleton(values)) == validator.is_valid(values)
-
-
-@given(st.dictionaries(st.text(max_size=3), st.lists(numbers, max_size=40), max_size=4))
-def test_the_skeleton_keeps_every_key_and_every_short_list(doc: dict[str, list[Any]]) -> None:
-    skeleton = _skeleton(doc)
-    assert skeleton.keys() == doc.keys()
-    for key, values in doc.items():
-        if len(values) <= 16:  # the bulk threshold
-            assert skeleton[key] == values  # the same float objects: NaN compares equal
+def test_a_file_of_an_older_version_of_its_kind_says_what_to_do(tmp_path: Path) -> None:
+    path = tmp_path / "apkm.json"
+    path.write_text(json.dumps({"schema": "apkm/1", "pairs": []}), encoding="utf-8")
+    with pytest.raises(InputError) as caught:
+        read_apkm(path)
+    assert caught.value.record == "schema"
+    assert caught.value.reason == (
+        "written by an older ttm-pipe (apkm/1; this one reads apkm/2); "
+        "refit it (ttm-pipe fit KEYPOINTS -o APKM)"
+    )
 
 
 # --- the kind a file is not ------------------------------------------------------------------
 
 READERS: dict[str, Callable[[Path], object]] = {
-    "an APKM file of version apkm/1": read_apkm,
+    "an APKM file of version apkm/2": read_apkm,
     "a constraints file of version constraints/1": read_constraints,
     "an evaluation file of version evaluation/1": read_evaluation_run,
     "a plan file of version plan/1": read_plan,

@@ -198,7 +198,7 @@ FAR: Support = (-50.0, 50.0)
 
 def pair_of(mixtures: dict[Keypoints, Mixture]) -> PairModel:
     samples = {k: np.array(FAR) for k in KEYPOINTS}
-    return PairModel("a", "b", samples, mixtures)
+    return PairModel.of("a", "b", samples, mixtures)
 
 
 def direct_min(pair: PairModel, r: Relation, eps: float) -> float:

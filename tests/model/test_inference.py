@@ -237,7 +237,7 @@ def test_symbolic_degrees_classify_each_row_as_classify_does(
 ) -> None:
     e1, e2 = s1 + d1 + 0.05, s2 + d2 + 0.05
     diffs = {"ss": s1 - s2, "se": s1 - e2, "es": e1 - s2, "ee": e1 - e2}
-    pair = PairModel("a", "b", {k: np.array([diffs[k]]) for k in KEYPOINTS}, {})
+    pair = PairModel.of("a", "b", {k: np.array([diffs[k]]) for k in KEYPOINTS}, {})
     got = symbolic_degrees(pair, 0.1)
     try:
         expected = classify(s1, e1, s2, e2, eps=0.1)
@@ -444,7 +444,7 @@ def test_ssttcs_take_the_heaviest_component_of_the_expected_sign() -> None:
         "es": _mix([0.6, 0.4], [-0.2, 0.05]),  # no component above eps
         "ee": _mix([0.3, 0.3, 0.4], [-0.6, -0.08, 0.3]),
     }
-    pair = PairModel("a", "b", samples, mixtures)
+    pair = PairModel.of("a", "b", samples, mixtures)
     apkm = APKM(("a", "b"), {("a", "b"): pair}, {})
     overlaps = find_ssttcs(apkm, [STTC("a", "overlaps", "b", 1.0)])
     # overlaps: ss before, es after, ee before. es has no component above eps.

@@ -161,7 +161,7 @@ def one_pair_apkm(es: Mixture) -> APKM:
     wide = Mixture(np.array([1.0]), np.array([-5.0]), np.array([1.0]), 10)
     mixtures = {k: es if k == "es" else wide for k in KEYPOINTS}
     samples = {k: np.array([-5.0]) for k in KEYPOINTS}
-    return APKM(("a", "b"), {("a", "b"): PairModel("a", "b", samples, mixtures)}, {})
+    return APKM(("a", "b"), {("a", "b"): PairModel.of("a", "b", samples, mixtures)}, {})
 
 
 def held_out(es: list[float]) -> dict[tuple[str, str], np.ndarray]:

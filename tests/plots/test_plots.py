@@ -55,7 +55,7 @@ def pair_of(m: Mixture, seed: int = 0) -> PairModel:
     rng = np.random.default_rng(seed)
     component = rng.choice(len(m.weights), size=m.n, p=m.weights)
     samples: NDArray[np.float64] = rng.normal(m.means[component], m.stds[component])
-    return PairModel(
+    return PairModel.of(
         "hold cup", "pour milk", dict.fromkeys(KEYPOINTS, samples), dict.fromkeys(KEYPOINTS, m)
     )
 
