@@ -64,8 +64,7 @@ def ours_point(
     resolution = float(apkm.parameters.get("resolution", 0.0)) if frames else 0.0
 
     def degrees(pair: PairModel, k: str) -> dict[str, float]:
-        samples = pair.samples[k]  # type: ignore[index]
-        support = (float(samples.min()), float(samples.max())) if cut else None
+        support = pair.support[k] if cut else None  # type: ignore[index]
         found = point_degrees(pair.mixtures[k], EPS, support, resolution)  # type: ignore[index]
         return {str(r): d for r, d in found.items()}
 

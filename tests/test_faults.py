@@ -602,7 +602,12 @@ STAGES = (
     Stage(
         "extract", lambda _, out: ["extract", POURING / "mcap", "-o", out / "keypoints.parquet"]
     ),
-    Stage("fit", lambda i, out: ["fit", i.keypoints, "-o", out / "apkm.json"]),
+    Stage(
+        "fit",
+        lambda i, out: ["fit", i.keypoints, "-o", out / "apkm.json"],
+        # apkm.json names its samples file by digest: written after it.
+        order=(("apkm.json", ""),),
+    ),
     Stage("infer", lambda i, out: ["infer", i.apkm, "-o", out / "constraints.json"]),
     Stage(
         "report",

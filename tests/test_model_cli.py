@@ -450,12 +450,11 @@ def test_a_samples_file_of_other_columns_is_refused(
     again = tmp_path / "again" / "constraints.json"
     line = fails_cleanly(cli, again, "infer", apkm, "--method", "symbolic")
     assert line == (
-        f"error: {sidecar}: not an APKM samples table of version apkm_samples/1 "
-        "(found 'no tag')"
+        f"error: {sidecar}: not an APKM samples table of version apkm_samples/1 (found 'no tag')"
     )
 
 
-def difference(name: str) -> pa.Field:
+def difference(name: str) -> pa.Field[pa.DataType]:
     return pa.field(name, pa.float64(), nullable=False)
 
 
@@ -472,8 +471,12 @@ def difference(name: str) -> pa.Field:
             lambda t: t.set_column(5, difference("ee"), pc.multiply(t.column("ee"), np.nan)),
             "column ee: holds a difference that is NaN or infinite",
         ),
+        (
+            lambda t: t.set_column(3, difference("se"), pc.multiply(t.column("se"), 1e300)),
+            "e+300 s is beyond any time of a keypoint table",
+        ),
     ],
-    ids=["a row short", "pairs reordered", "another range", "nan"],
+    ids=["a row short", "pairs reordered", "another range", "nan", "beyond a time"],
 )
 def test_a_samples_file_that_does_not_match_its_apkm_is_refused(
     cli: Cli,

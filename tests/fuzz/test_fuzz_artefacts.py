@@ -11,6 +11,7 @@ match its schema in ``schemas/``; see :mod:`fuzzing` for the rest of the contrac
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import tempfile
@@ -126,6 +127,7 @@ class Seeds:
     """The real artefacts that cases mutate (file contents, and where they live)."""
 
     apkm: bytes
+    samples: bytes
     constraints: bytes
     specs: dict[str, bytes]
 
@@ -140,6 +142,7 @@ def seeds(tmp_path_factory: pytest.TempPathFactory) -> Seeds:
     pouring = ROOT / "sample_logs" / "specs" / "pouring.toml"
     return Seeds(
         apkm=(folder / "apkm.json").read_bytes(),
+        samples=(folder / "apkm.samples.parquet").read_bytes(),
         constraints=(folder / "constraints.json").read_bytes(),
         specs={"small.toml": SMALL_SPEC.encode(), "pouring.toml": pouring.read_bytes()},
     )
@@ -225,10 +228,36 @@ def test_infer_survives_a_mutated_apkm(method: str, seeds: Seeds) -> None:
         with tempfile.TemporaryDirectory() as tmp:
             apkm, out = Path(tmp) / "apkm.json", Path(tmp) / "out" / "constraints.json"
             apkm.write_bytes(data)
+            # The samples file it names, for the baseline (a mutated name misses it).
+            (Path(tmp) / "apkm.samples.parquet").write_bytes(seeds.samples)
+            samples = Path(tmp) / "apkm.samples.parquet"
             fuzz_run(
                 "infer",
                 ["infer", apkm, "-o", out, "--method", method],
-                names=[apkm],
+                names=[apkm, samples],
+                outputs=[out],
+                check=lambda: _check_constraints(out),
+            )
+
+    infer_mutated()
+
+
+def test_the_baseline_survives_a_mutated_samples_file(seeds: Seeds) -> None:
+    @case_settings(10)
+    @given(data=mutated_bytes(seeds.samples))
+    def infer_mutated(data: bytes) -> None:
+        with tempfile.TemporaryDirectory() as tmp:
+            apkm, out = Path(tmp) / "apkm.json", Path(tmp) / "out" / "constraints.json"
+            samples = Path(tmp) / "apkm.samples.parquet"
+            samples.write_bytes(data)
+            # Its digest recorded, so that the reader goes past the SHA-256 to the table.
+            doc = json.loads(seeds.apkm)
+            doc["samples"]["sha256"] = hashlib.sha256(data).hexdigest()
+            apkm.write_bytes(json_bytes(doc))
+            fuzz_run(
+                "infer/samples",
+                ["infer", apkm, "-o", out, "--method", "symbolic"],
+                names=[samples],
                 outputs=[out],
                 check=lambda: _check_constraints(out),
             )

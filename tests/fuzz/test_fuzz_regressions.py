@@ -78,8 +78,8 @@ def _set(doc: Any, path: str, value: Any) -> Any:
     [
         ("pairs/0/gmms/ss/means/0", float("nan"), "pairs/0/gmms/ss/means/0: holds a number"),
         ("durations/hold cup/mean", float("inf"), "durations/hold cup/mean: holds a number"),
-        ("pairs/0/samples/ss/0", 10**400, "pairs/0/samples/ss/0: holds a number"),
-        ("pairs/0/samples/ss/0", 1e300, "pairs/0/samples/ss: 1e+300 s is beyond any time"),
+        ("pairs/0/support/ss/0", 10**400, "pairs/0/support/ss/0: holds a number"),
+        ("pairs/0/support/ss/0", -1e300, "pairs/0/support/ss: 1e+300 s is beyond any time"),
     ],
 )
 def test_infer_rejects_numbers_beyond_a_float_or_a_time(

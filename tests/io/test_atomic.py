@@ -222,3 +222,76 @@ def test_atomic_directory_leaves_the_old_folder_when_the_body_raises(tmp_path: P
         fail_inside_directory(dest, RuntimeError("half written"))
     assert [(p.name, p.read_bytes()) for p in dest.iterdir()] == [("old.mcap", OLD)]
     assert list(tmp_path.iterdir()) == [dest]
+
+
+# --- files that belong together: atomic_outputs ------------------------------------------
+
+
+def test_atomic_outputs_renames_every_file_in_order_on_success(tmp_path: Path) -> None:
+    first, second = tmp_path / "data.parquet", tmp_path / "index.json"
+    second.write_bytes(OLD)
+    with atomic.atomic_outputs(first, second) as (a, b):
+        a.write_bytes(b"data")
+        b.write_bytes(b"index")
+    assert (first.read_bytes(), second.read_bytes()) == (b"data", b"index")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data.parquet", "index.json"]
+
+
+@pytest.mark.parametrize("error", [RuntimeError("boom"), KeyboardInterrupt()])
+def test_atomic_outputs_changes_nothing_when_the_body_raises(
+    tmp_path: Path, error: BaseException
+) -> None:
+    first, second = tmp_path / "data.parquet", tmp_path / "index.json"
+    first.write_bytes(OLD)
+
+    def write_half() -> None:
+        with atomic.atomic_outputs(first, second) as (a, b):
+            a.write_bytes(b"half")
+            b.write_bytes(b"half")
+            raise error
+
+    with pytest.raises(type(error)):
+        write_half()
+    assert first.read_bytes() == OLD
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data.parquet"]
+
+
+@pytest.mark.parametrize("error", [OSError(errno.EIO, "I/O error"), KeyboardInterrupt()])
+def test_atomic_outputs_leaves_neither_new_file_when_a_later_rename_fails(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, error: BaseException
+) -> None:
+    first, second = tmp_path / "data.parquet", tmp_path / "index.json"
+    replace = Path.replace
+
+    def failing(self: Path, target: Path) -> Path:
+        if Path(target) == second:
+            raise error
+        return replace(self, target)
+
+    monkeypatch.setattr(Path, "replace", failing)
+
+    def write_both() -> None:
+        with atomic.atomic_outputs(first, second) as (a, b):
+            a.write_bytes(b"data")
+            b.write_bytes(b"index")
+
+    with pytest.raises(OutputError if isinstance(error, OSError) else KeyboardInterrupt):
+        write_both()
+    # A first run leaves no file at all: the one renamed already is taken back.
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_atomic_outputs_names_the_file_whose_write_failed(tmp_path: Path) -> None:
+    first, second = tmp_path / "data.parquet", tmp_path / "index.json"
+    with pytest.raises(OutputError) as caught, atomic.atomic_outputs(first, second) as (a, _):
+        raise OSError(errno.ENOSPC, "No space left on device", str(a))
+    assert caught.value.path == first
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_atomic_outputs_refuses_a_folder_before_writing_anything(tmp_path: Path) -> None:
+    first, second = tmp_path / "data.parquet", tmp_path / "index.json"
+    second.mkdir()
+    with pytest.raises(UsageError), atomic.atomic_outputs(first, second):
+        pytest.fail("the body ran")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["index.json"]

@@ -524,7 +524,7 @@ def test_every_json_artefact_of_ttm_pipe_is_left_out_and_listed(
     plan(folder / "constraints.json", folder / "plan.json")
     found = find_recordings([folder])
     assert sorted((a.path.name, a.tag) for a in found.artefacts) == [
-        ("apkm.json", "apkm/1"),
+        ("apkm.json", "apkm/2"),
         ("constraints.json", "constraints/1"),
         ("plan.json", "plan/1"),
         ("truth.json", "truth/1"),

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import pyarrow.parquet as pq
 import pytest
 from conftest import S, error_line
 from jsonschema import Draft202012Validator
@@ -82,6 +83,15 @@ def apkm_document(path: Path) -> dict[str, Any]:
     return doc
 
 
+def pair_samples(path: Path) -> dict[tuple[str, str], dict[str, list[float]]]:
+    """(a1, a2) -> keypoints -> the differences, from the samples file of ``path``."""
+    table = pq.read_table(path.parent / apkm_document(path)["samples"]["path"]).to_pandas()
+    return {
+        (str(a1), str(a2)): {k: rows[k].tolist() for k in ("ss", "se", "es", "ee")}
+        for (a1, a2), rows in table.groupby(["a1", "a2"], observed=True, sort=False)
+    }
+
+
 @pytest.fixture
 def keypoints(tmp_path: Path, cli: Cli) -> Path:
     csv = tmp_path / "labels.csv"
@@ -116,7 +126,8 @@ def test_fit_with_occurrences_learns_each_hold_as_an_action(
         "stir whisk": 3,
         "turn bowl": 2,
     }
-    pairs = {(p["a1"], p["a2"]): p["samples"] for p in doc["pairs"]}
+    pairs = pair_samples(apkm)
+    assert sorted(pairs) == sorted((p["a1"], p["a2"]) for p in doc["pairs"])
     # hold bowl #1 against stir whisk, demo by demo: s1 - s2 and e1 - e2.
     first = pairs[("hold bowl #1", "stir whisk")]
     assert first["ss"] == pytest.approx([-0.5, -0.6, -0.7])
@@ -143,7 +154,7 @@ def test_fit_without_occurrences_mixes_the_holds_and_says_how_to_part_them(
     assert "occurrences" not in doc["parameters"]
     assert doc["durations"]["hold bowl"]["n"] == 5
     # Both holds of demo_1 and demo_2 against their stirring: during, then after it.
-    mixed = {(p["a1"], p["a2"]): p["samples"] for p in doc["pairs"]}[("hold bowl", "stir whisk")]
+    mixed = pair_samples(apkm)[("hold bowl", "stir whisk")]
     assert mixed["ss"] == pytest.approx([-0.5, 4.5, -0.6, 4.7, -0.7])
 
 

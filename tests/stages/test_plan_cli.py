@@ -198,7 +198,7 @@ def test_an_unknown_action_names_the_model_file_and_some_of_its_actions(
 
 def test_a_missing_or_wrong_model_names_the_file(cli: Cli, tmp_path: Path) -> None:
     wrong = tmp_path / "constraints.json"
-    wrong.write_text('{"schema": "apkm/1"}', encoding="utf-8")
+    wrong.write_text('{"schema": "apkm/2"}', encoding="utf-8")
     assert "no such file" in error_line(
         cli("plan", tmp_path / "none.json", "-o", tmp_path / "p.json")
     )
