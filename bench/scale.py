@@ -6,7 +6,8 @@ twice, into the same paths (an artefact records its inputs' paths), the first ti
 with ``fit --jobs 1``, the second with ``fit --jobs 2``. Each
 stage is its own process: its wall time and peak memory (``ru_maxrss`` of that process,
 from ``os.wait4``) are its figures. The two runs must give the same bytes in every
-artefact; the digests are compared here and recorded.
+artefact (:data:`ARTEFACTS`, the fit's samples file among them); the digests and
+sizes are compared here and recorded.
 
 ``BENCH_QUICK=1`` shrinks it to 1,000 demonstrations.
 """
@@ -24,8 +25,14 @@ DEMOS: Final = 10_000
 QUICK_DEMOS: Final = 1_000
 SPEC: Final = Path("sample_logs/specs/motor_disassembly.toml")
 FOLDER: Final = Path("build/bench/scale")
+ARTEFACTS: Final = (
+    "keypoints.parquet",
+    "apkm.json",
+    "apkm.samples.parquet",  # the keypoint differences, beside apkm.json
+    "constraints.json",
+)
 
-__all__ = ["DEMOS", "QUICK_DEMOS", "bench_scale"]
+__all__ = ["ARTEFACTS", "DEMOS", "QUICK_DEMOS", "bench_scale"]
 
 
 def _digest(path: Path) -> str:
@@ -52,10 +59,7 @@ def bench_scale(quick: bool) -> dict[str, Any]:
             ),
             "infer": ttm_run("infer", out / "apkm.json", "-o", out / "constraints.json"),
         }
-        digests = {
-            name: _digest(out / name)
-            for name in ("keypoints.parquet", "apkm.json", "constraints.json")
-        }
+        digests = {name: _digest(out / name) for name in ARTEFACTS}
         sizes = {name: (out / name).stat().st_size for name in digests}
         runs.append({"fit_jobs": jobs, "stages": stages, "sha256": digests, "bytes": sizes})
     figures["runs"] = runs

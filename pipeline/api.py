@@ -156,7 +156,7 @@ class TaskModel:
         return plan_model(self.constraints, options)
 
     def save(self, folder: Path | str) -> tuple[Path, Path]:
-        """Write ``apkm.json`` and ``constraints.json`` into ``folder``."""
+        """Write ``apkm.json`` (with its samples file) and ``constraints.json`` into ``folder``."""
         folder = Path(folder)
         apkm_path, constraints_path = folder / "apkm.json", folder / "constraints.json"
         write_apkm(self.apkm, apkm_path, {"path": _IN_MEMORY, "sha256": "0" * 64})
@@ -169,7 +169,12 @@ class TaskModel:
 
     @classmethod
     def load(cls, folder: Path | str) -> TaskModel:
-        """Read a model written by :meth:`save` (or by ``ttm-pipe fit`` and ``infer``)."""
+        """Read a model written by :meth:`save` (or by ``ttm-pipe fit`` and ``infer``).
+
+        The keypoint differences (``apkm.pairs[a1, a2].samples``) are read from the
+        samples file beside ``apkm.json`` when first asked for; an error in that file
+        (:class:`~pipeline.errors.InputError`) is raised then.
+        """
         folder = Path(folder)
         apkm, _ = read_apkm(folder / "apkm.json")
         return cls(apkm, read_constraints(folder / "constraints.json"))

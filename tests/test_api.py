@@ -209,6 +209,10 @@ def test_save_then_load_gives_equal_constraints(model: TaskModel, tmp_path: Path
     assert loaded.apkm.actions == model.apkm.actions
     assert set(loaded.apkm.pairs) == set(model.apkm.pairs)
     assert loaded.relation("pour milk", "hold cup") == model.relation("pour milk", "hold cup")
+    # The samples, read from the file beside apkm.json when asked for.
+    assert (tmp_path / "model" / "apkm.samples.parquet").is_file()
+    for key, pair in model.apkm.pairs.items():
+        assert loaded.apkm.pairs[key].samples["se"].tolist() == pair.samples["se"].tolist()
 
 
 # --- bad tables --------------------------------------------------------------------------
@@ -284,6 +288,8 @@ def test_the_cli_stages_and_the_api_give_the_same_model(
     saved_apkm, saved_constraints = pipeline.learn(keypoints, **parameters).save(tmp_path / "api")
     assert document(saved_constraints) == document(constraints)
     assert document(saved_apkm) == document(apkm)
+    samples = "apkm.samples.parquet"
+    assert saved_apkm.with_name(samples).read_bytes() == apkm.with_name(samples).read_bytes()
 
 
 def test_the_cli_and_the_api_agree_on_a_difference_of_exactly_epsilon(
