@@ -154,8 +154,10 @@ def _samples_table(pairs: Sequence[PairModel]) -> pa.Table:
         codes = np.repeat(np.array([index[getattr(p, side)] for p in pairs], np.int32), counts)
         columns[side] = pa.DictionaryArray.from_arrays(pa.array(codes, pa.int32()), dictionary)
     for k in KEYPOINTS:
-        sets = [np.round(np.asarray(p.samples[k], dtype=np.float64), NS_DECIMALS) for p in pairs]
-        columns[k] = pa.array(np.concatenate(sets) if sets else np.zeros(0), pa.float64())
+        sets = [np.asarray(p.samples[k], dtype=np.float64) for p in pairs]
+        column = np.concatenate(sets) if sets else np.zeros(0)
+        np.round(column, NS_DECIMALS, out=column)  # in place: a fit's samples are millions
+        columns[k] = pa.array(column, pa.float64())
     schema = samples_schema().with_metadata({"ttm.schema": _samples_tag()})
     return pa.table(columns, schema=schema)
 
