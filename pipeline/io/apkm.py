@@ -23,7 +23,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
-from pipeline.errors import InputError
+from pipeline.errors import InputError, OutputError
 from pipeline.io.atomic import atomic_outputs, check_destination
 from pipeline.io.contracts import load_json_contract
 from pipeline.io.digest import sha256_of
@@ -58,6 +58,7 @@ _ARROW_TYPES: Final = {
     "float64": pa.float64(),
 }
 _PAIR_COLUMNS: Final = ("a1", "a2")
+_GROUP_ROWS: Final = 1 << 18  # rows of a row group of the samples file (one pair may exceed)
 
 Pair = tuple[str, str]
 
@@ -143,9 +144,21 @@ def read_durations(doc: dict[str, Any], path: Path) -> dict[str, DurationStats]:
     return {a: DurationStats(**d) for a, d in doc.items()}
 
 
-def _samples_table(pairs: Sequence[PairModel]) -> pa.Table:
-    """One row per observation pair, pair by pair: the samples file's table."""
-    names = sorted({a for p in pairs for a in (p.a1, p.a2)})
+def _groups(pairs: Sequence[PairModel]) -> list[list[PairModel]]:
+    """The pairs in runs of at most :data:`_GROUP_ROWS` rows (a larger pair alone)."""
+    groups: list[list[PairModel]] = []
+    rows = 0
+    for p in pairs:
+        if not groups or rows + p.n > _GROUP_ROWS:
+            groups.append([])
+            rows = 0
+        groups[-1].append(p)
+        rows += p.n
+    return groups
+
+
+def _samples_table(pairs: Sequence[PairModel], names: Sequence[str]) -> pa.Table:
+    """One row per observation pair of ``pairs``, pair by pair, ids of ``names``."""
     index = {a: i for i, a in enumerate(names)}
     counts = np.array([p.n for p in pairs], dtype=np.int64)
     dictionary = pa.array(names, pa.string())
@@ -156,10 +169,32 @@ def _samples_table(pairs: Sequence[PairModel]) -> pa.Table:
     for k in KEYPOINTS:
         sets = [np.asarray(p.samples[k], dtype=np.float64) for p in pairs]
         column = np.concatenate(sets) if sets else np.zeros(0)
-        np.round(column, NS_DECIMALS, out=column)  # in place: a fit's samples are millions
+        np.round(column, NS_DECIMALS, out=column)  # in place: no second copy
         columns[k] = pa.array(column, pa.float64())
     schema = samples_schema().with_metadata({"ttm.schema": _samples_tag()})
     return pa.table(columns, schema=schema)
+
+
+def _write_samples(pairs: Sequence[PairModel], path: Path) -> list[dict[str, Any]]:
+    """Write the samples file of ``pairs`` to ``path``; return the pairs' documents.
+
+    A row group at a time (:func:`_groups`), so that no more than one group's rows are
+    copied at once: a fit's samples are millions.
+    """
+    names = sorted({a for p in pairs for a in (p.a1, p.a2)})
+    schema = samples_schema().with_metadata({"ttm.schema": _samples_tag()})
+    documents = []
+    with pq.ParquetWriter(path, schema, compression="zstd") as writer:
+        for group in _groups(pairs):
+            table = _samples_table(group, names)
+            writer.write_table(table, row_group_size=table.num_rows)
+            offsets = np.concatenate([[0], np.cumsum([p.n for p in group], dtype=np.int64)])
+            written = {k: table.column(k).to_numpy() for k in KEYPOINTS}
+            documents += [
+                _pair_document(p, {k: written[k][offsets[i] : offsets[i + 1]] for k in KEYPOINTS})
+                for i, p in enumerate(group)
+            ]
+    return documents
 
 
 def _pair_document(
@@ -189,16 +224,12 @@ def write_apkm(apkm: APKM, path: Path, source: InputRef) -> None:
     """
     check_destination(path)  # a mistaken -o is named as given, before its samples file
     pairs = [p for _, p in sorted(apkm.pairs.items())]
-    table = _samples_table(pairs)
     sidecar = samples_path(path)
     with atomic_outputs(sidecar, path) as (table_tmp, json_tmp):
-        pq.write_table(table, table_tmp, compression="zstd")
-        offsets = np.concatenate([[0], np.cumsum([p.n for p in pairs], dtype=np.int64)])
-        written = {k: table.column(k).to_numpy() for k in KEYPOINTS}
-        documents = [
-            _pair_document(p, {k: written[k][offsets[i] : offsets[i + 1]] for k in KEYPOINTS})
-            for i, p in enumerate(pairs)
-        ]
+        try:
+            documents = _write_samples(pairs, table_tmp)
+        except OSError as err:  # Arrow's errors name no file: name the samples file
+            raise OutputError(sidecar, err.strerror or str(err)) from err
         doc = {
             "schema": _TAG,
             "parameters": plain(dict(apkm.parameters)),
