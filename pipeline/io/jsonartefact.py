@@ -14,16 +14,18 @@ import math
 import sys
 from collections.abc import Iterable
 from dataclasses import asdict, is_dataclass
-from functools import cache
 from pathlib import Path
 from typing import Any, Final
 
-from jsonschema import Draft202012Validator
-from jsonschema.exceptions import ValidationError, best_match
+from jsonschema.exceptions import ValidationError
 
 from pipeline.errors import InputError
 from pipeline.io.atomic import atomic_output
-from pipeline.io.contracts import json_artefact_kinds, kind_with_article, load_json_contract
+from pipeline.io.contracts import (
+    json_artefact_kinds,
+    kind_with_article,
+    schema_error,
+)
 from pipeline.io.files import read_whole
 
 __all__ = [
@@ -40,14 +42,8 @@ __all__ = [
 _FLOAT_MAX: Final = sys.float_info.max
 
 
-@cache
-def _validator(contract: str) -> Draft202012Validator:
-    return Draft202012Validator(load_json_contract(contract))
-
-
 def _schema_error(doc: Any, contract: str) -> ValidationError | None:  # noqa: ANN401 - any JSON value
-    error: ValidationError | None = best_match(_validator(contract).iter_errors(doc))
-    return error
+    return schema_error(doc, contract)
 
 
 def non_finite_key(value: Any, where: str = "") -> str | None:  # noqa: ANN401 - any JSON value

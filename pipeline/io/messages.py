@@ -11,12 +11,10 @@ import json
 from functools import cache
 from typing import TYPE_CHECKING, Any, Final
 
-from jsonschema import Draft202012Validator
-from jsonschema.exceptions import best_match
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from pipeline.defaults import DEFAULT_TOPIC
-from pipeline.io.contracts import load_json_contract, schemas_dir
+from pipeline.io.contracts import schema_error, schemas_dir
 from pipeline.model.actions import Observation
 from pipeline.model.timebase import NS_PER_S
 
@@ -97,11 +95,6 @@ def ros1_typestore() -> Typestore:
     return store
 
 
-@cache
-def _validator() -> Draft202012Validator:
-    return Draft202012Validator(load_json_contract("action_segment.schema.json"))
-
-
 def observation_from_json(text: str | bytes) -> Observation:
     """Parse and validate the JSON form of an ActionSegment.
 
@@ -114,7 +107,7 @@ def observation_from_json(text: str | bytes) -> Observation:
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         msg = f"not JSON: {err}"
         raise ValueError(msg) from err
-    error = best_match(_validator().iter_errors(doc))
+    error = schema_error(doc, "action_segment.schema.json")
     if error is not None:
         where = "/".join(str(p) for p in error.absolute_path) or "message"
         msg = f"does not match the ActionSegment JSON schema at {where}: {error.message}"

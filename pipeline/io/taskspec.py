@@ -3,14 +3,10 @@
 from __future__ import annotations
 
 import tomllib
-from functools import cache
 from pathlib import Path
 
-from jsonschema import Draft202012Validator
-from jsonschema.exceptions import best_match
-
 from pipeline.errors import InputError, SpecError
-from pipeline.io.contracts import load_json_contract
+from pipeline.io.contracts import schema_error
 from pipeline.io.files import read_whole
 from pipeline.io.jsonartefact import non_finite_key
 from pipeline.model.taskspec import TaskSpec, task_spec
@@ -18,11 +14,6 @@ from pipeline.model.taskspec import TaskSpec, task_spec
 __all__ = ["TASK_SPEC_CONTRACT", "read_task_spec"]
 
 TASK_SPEC_CONTRACT = "task_spec.schema.json"
-
-
-@cache
-def _validator() -> Draft202012Validator:
-    return Draft202012Validator(load_json_contract(TASK_SPEC_CONTRACT))
 
 
 def read_task_spec(path: Path) -> TaskSpec:
@@ -46,7 +37,7 @@ def read_task_spec(path: Path) -> TaskSpec:
     if (bad := non_finite_key(data)) is not None:
         msg = "holds a number that is NaN, infinite or beyond the float range"
         raise InputError(path, msg, bad or "top level")
-    error = best_match(_validator().iter_errors(data))
+    error = schema_error(data, TASK_SPEC_CONTRACT)
     if error is not None:
         where = "/".join(str(p) for p in error.absolute_path) or "top level"
         raise InputError(path, f"does not match the task spec schema: {error.message}", where)

@@ -37,10 +37,13 @@ from fuzzing import (
 )
 from hypothesis import given
 from hypothesis import strategies as st
+from jsonschema import Draft202012Validator
 
 from pipeline.io import writers
 from pipeline.io.constraints import read_constraints
+from pipeline.io.contracts import load_json_contract, schema_error
 from pipeline.io.keypoints import read_keypoints
+from pipeline.io.messages import observation_to_json
 from pipeline.io.plan import read_plan
 from pipeline.io.truth import read_truth
 from pipeline.model.actions import Observation
@@ -344,3 +347,50 @@ def test_synth_survives_a_mutated_task_spec(seeds: Seeds) -> None:
             )
 
     synth_mutated()
+
+
+# --- the schema check ---------------------------------------------------------------------
+
+
+def _documents(seeds: Seeds) -> dict[str, Json]:
+    """A real document of each contract the readers check, by contract."""
+    return {
+        "apkm.schema.json": json.loads(seeds.apkm),
+        "constraints.schema.json": json.loads(seeds.constraints),
+        "truth.schema.json": json.loads(
+            (ROOT / "sample_logs" / "pouring" / "truth.json").read_text()
+        ),
+        "task_spec.schema.json": tomllib.loads(seeds.specs["pouring.toml"].decode()),
+        "action_segment.schema.json": json.loads(observation_to_json(small_demo(0)[0])),
+    }
+
+
+@pytest.mark.parametrize(
+    "contract",
+    [
+        "apkm.schema.json",
+        "constraints.schema.json",
+        "truth.schema.json",
+        "task_spec.schema.json",
+        "action_segment.schema.json",
+    ],
+)
+def test_the_fast_schema_check_and_jsonschema_agree(seeds: Seeds, contract: str) -> None:
+    """``schema_error`` trusts fastjsonschema's "valid": jsonschema must say the same.
+
+    On mutated real documents (dropped keys, wrong types, huge, NaN or infinite numbers,
+    unknown names), either verdict; a disagreement would let a bad document through, or
+    leave a good one refused with no reason.
+    """
+    reference = Draft202012Validator(load_json_contract(contract))
+    seed = _documents(seeds)[contract]
+    assert schema_error(seed, contract) is None
+
+    @case_settings(150)
+    @given(st.data())
+    def agree(data: st.DataObject) -> None:
+        doc = data.draw(mutated_json(seed))
+        found = schema_error(doc, contract)
+        assert (found is None) == reference.is_valid(doc), found
+
+    agree()
