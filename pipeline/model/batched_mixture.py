@@ -50,6 +50,7 @@ from typing import Final, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.model import em_kernel
 from pipeline.model.mixture import Mixture, MixtureConfig, bic
 
 __all__ = ["SweepFits", "fit_mixture_batched", "fit_mixtures", "fit_sweeps"]
@@ -154,24 +155,69 @@ class _Group:
         )
 
 
-def _groups(reduced: Sequence[tuple[int, FloatArray, FloatArray]]) -> list[_Group]:
-    """Group (index, distinct values, counts) by size; pad and centre each group."""
-    ordered = sorted(reduced, key=lambda r: (len(r[1]), r[0]))
-    groups: list[_Group] = []
-    first = 0
-    while first < len(ordered):
-        last = first + 1
-        while last < len(ordered) and (last + 1 - first) * len(ordered[last][1]) <= _GROUP_CELLS:
-            last += 1
-        chunk = ordered[first:last]
-        values = np.zeros((len(chunk), len(chunk[-1][1])))
-        counts = np.zeros_like(values)
-        for row, (_, v, c) in enumerate(chunk):
-            values[row, : len(v)] = v
-            counts[row, : len(c)] = c
-        groups.append(_Group.of(np.array([r[0] for r in chunk], dtype=np.intp), values, counts))
-        first = last
-    return groups
+@dataclass(frozen=True, slots=True)
+class _Reduced:
+    """All sets reduced to their distinct values at once (one sort, no loop over sets).
+
+    Attributes:
+        values: Every set's distinct values, ascending, set after set.
+        counts: The multiplicity of each.
+        offsets: (S + 1,) set s holds ``values[offsets[s] : offsets[s + 1]]``.
+        distinct: (S,) number of distinct values of each set.
+        n: (S,) number of samples of each set.
+    """
+
+    values: FloatArray
+    counts: FloatArray
+    offsets: IntArray
+    distinct: IntArray
+    n: IntArray
+
+    @classmethod
+    def of(cls, sets: Sequence[NDArray[np.float64]]) -> _Reduced:
+        """The distinct values and counts of each set (as ``np.unique`` of each).
+
+        Raises:
+            ValueError: A set is empty or holds a non-finite value.
+        """
+        # Sorting each small set is faster than one lexsort of all (set, value) pairs.
+        flat = [np.sort(np.asarray(x, dtype=np.float64).ravel()) for x in sets]
+        n = np.array([x.size for x in flat], dtype=np.intp)
+        x = np.concatenate(flat) if flat else np.zeros(0)
+        if (n == 0).any() or not np.all(np.isfinite(x)):
+            msg = "a mixture needs at least one sample, all finite"
+            raise ValueError(msg)
+        owner = np.repeat(np.arange(len(flat)), n)
+        first = np.ones(len(x), dtype=bool)
+        first[1:] = (x[1:] != x[:-1]) | (owner[1:] != owner[:-1])
+        starts = np.flatnonzero(first)
+        counts = np.diff(np.append(starts, len(x))).astype(np.float64)
+        distinct = np.bincount(owner[starts], minlength=len(flat)).astype(np.intp)
+        offsets = np.concatenate([[0], np.cumsum(distinct)]).astype(np.intp)
+        return cls(x[starts], counts, offsets, distinct, n)
+
+    def groups(self, index: IntArray) -> list[_Group]:
+        """The sets ``index``, grouped by size, each group padded and centred."""
+        ordered = index[np.lexsort((index, self.distinct[index]))]
+        sizes = self.distinct[ordered].tolist()
+        groups: list[_Group] = []
+        first = 0
+        while first < len(ordered):
+            last = first + 1
+            while last < len(ordered) and (last + 1 - first) * sizes[last] <= _GROUP_CELLS:
+                last += 1
+            chunk = ordered[first:last]
+            lengths = self.distinct[chunk]
+            row = np.repeat(np.arange(len(chunk)), lengths)
+            column = np.arange(len(row)) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+            where = self.offsets[chunk][row] + column
+            values = np.zeros((len(chunk), sizes[last - 1]))
+            counts = np.zeros_like(values)
+            values[row, column] = self.values[where]
+            counts[row, column] = self.counts[where]
+            groups.append(_Group.of(chunk, values, counts))
+            first = last
+        return groups
 
 
 def _boundaries(cuts: IntArray, distinct: IntArray) -> IntArray:
@@ -476,13 +522,32 @@ class _Sweep:
 
 
 def _batched_em(
-    group: _Group, rows: IntArray, start: Params, owner: IntArray, config: MixtureConfig
+    group: _Group,
+    rows: IntArray,
+    start: Params,
+    owner: IntArray,
+    config: MixtureConfig,
+    compiled: bool = False,
 ) -> tuple[Params, FloatArray, BoolArray]:
     """:func:`_em` on the models ``rows`` of ``group`` from ``start``, in cache-sized batches.
 
     ``owner`` (ascending) groups the models that are starts of one fit; a batch never
-    splits a fit.
+    splits a fit. With ``compiled``, :func:`pipeline.model.em_kernel.em` runs the same EM
+    on all of them in one call.
     """
+    if compiled:
+        return em_kernel.em(
+            group.values,
+            group.counts,
+            group.distinct,
+            rows,
+            owner,
+            start,
+            config.tol,
+            config.max_iter,
+            config.min_std**2,
+            _RACE,
+        )
     k = start[0].shape[1]
     starts_per_fit = max(1, len(owner) // max(1, len(np.unique(owner))))
     per_batch = max(1, _EM_CELLS // (k * group.values.shape[1] * starts_per_fit))
@@ -506,7 +571,13 @@ def _sweep(group: _Group, first: int, fit: tuple[Params, FloatArray, BoolArray])
     return _Sweep(first, (weights, means, variances), converged, bic_k)
 
 
-def _fit_k(group: _Group, first: int, candidates: list[IntArray], config: MixtureConfig) -> _Sweep:
+def _fit_k(
+    group: _Group,
+    first: int,
+    candidates: list[IntArray],
+    config: MixtureConfig,
+    compiled: bool = False,
+) -> _Sweep:
     """Fit k components to the sets ``first ..`` of ``group`` from each candidate start.
 
     ``candidates`` are partitions, each (S - first, k + 1), in order of preference.
@@ -521,13 +592,13 @@ def _fit_k(group: _Group, first: int, candidates: list[IntArray], config: Mixtur
     rows = owner + first
     p0, p1, p2 = (p[rows] for p in group.prefix)
     start = _hard_start((p0, p1, p2), stacked[which, owner], config.min_std**2)
-    params, log_l, converged = _batched_em(group, rows, start, owner, config)
+    params, log_l, converged = _batched_em(group, rows, start, owner, config, compiled)
     best = ~_race(owner, log_l)  # one per set, in set order
     chosen = (params[0][best], params[1][best], params[2][best])
     return _sweep(group, first, (chosen, log_l[best], converged[best]))
 
 
-def _fit_group(group: _Group, config: MixtureConfig) -> list[_Sweep]:
+def _fit_group(group: _Group, config: MixtureConfig, compiled: bool = False) -> list[_Sweep]:
     """Fit every N of every set of ``group``; element N - 1 holds the fits with N."""
     max_k = int(min(config.max_components, group.distinct[-1]))
     kmeans, likelihood = _dp_partitions(group, max_k, config.min_std**2)
@@ -541,12 +612,12 @@ def _fit_group(group: _Group, config: MixtureConfig) -> list[_Sweep]:
         else:
             tail = group.rows(np.arange(first, len(group.index)))
             candidates = [_lloyd(tail, kmeans[k - 1][first:]), likelihood[k - 1][first:]]
-        sweeps.append(_fit_k(group, first, candidates, config))
+        sweeps.append(_fit_k(group, first, candidates, config, compiled))
     return sweeps
 
 
 def _fit_group_warm(
-    group: _Group, previous: Sequence[SweepFits], config: MixtureConfig
+    group: _Group, previous: Sequence[SweepFits], config: MixtureConfig, compiled: bool = False
 ) -> list[_Sweep]:
     """As :func:`_fit_group`, each N's EM started from the set's previous fit with N.
 
@@ -583,6 +654,7 @@ def _fit_group_warm(
                 (start[0][refit], start[1][refit], start[2][refit]),
                 np.arange(int(refit.sum())),
                 config,
+                compiled,
             )
             for out, p in zip(params, fitted, strict=True):
                 out[refit] = p
@@ -590,17 +662,14 @@ def _fit_group_warm(
         if kept.any():
             r = rows[kept]
             old = (start[0][kept], start[1][kept], start[2][kept])
-            log_l[kept] = _e_step(group.powers[r], group.counts[r], old)[0]
+            if compiled:
+                log_l[kept] = em_kernel.log_likelihoods(
+                    group.values, group.counts, group.distinct, r, old
+                )
+            else:
+                log_l[kept] = _e_step(group.powers[r], group.counts[r], old)[0]
         sweeps.append(_sweep(group, first, (params, log_l, converged)))
     return sweeps
-
-
-def _samples(samples: NDArray[np.float64]) -> FloatArray:
-    x = np.asarray(samples, dtype=np.float64).ravel()
-    if x.size == 0 or not np.all(np.isfinite(x)):
-        msg = "a mixture needs at least one sample, all finite"
-        raise ValueError(msg)
-    return x
 
 
 @dataclass(frozen=True, slots=True)
@@ -643,25 +712,35 @@ def _results(
         for table, p in zip(tables, sweep.params, strict=True):
             table[sweep.first :, k - 1, :k] = p
     tables[1] += group.shift[:, None, None]  # means back to seconds
-    tried = np.minimum(group.distinct, len(sweeps))
+    tried = np.minimum(group.distinct, len(sweeps)).tolist()
     picks = np.argmin(scores, axis=1)  # the first on a tie, as fit_mixture
+    every = np.arange(s_count)
+    # The chosen fit of each set, components sorted by mean (stable, as argsort of the
+    # k real ones: the columns beyond k, at +inf, sort last).
+    chosen = tables[:, every, picks]
+    beyond = np.arange(top)[None, :] > picks[:, None]
+    order = np.argsort(np.where(beyond, np.inf, chosen[1]), axis=1, kind="stable")
+    weights, means, variances = (np.take_along_axis(t, order, axis=1) for t in chosen)
+    stds = np.sqrt(variances)
+    ks = (picks + 1).tolist()
+    sizes = group.n.astype(int).tolist()
+    bics = scores.tolist()
+    chosen_converged = converged[every, picks].tolist()
     found = []
     for row in range(s_count):
-        k = int(picks[row]) + 1
-        weights, means, variances = (t[row, k - 1, :k] for t in tables)
-        order = np.argsort(means, kind="stable")
+        k = ks[row]
         mixture = Mixture(
-            weights[order],
-            means[order],
-            np.sqrt(variances[order]),
-            int(group.n[row]),
-            tuple(scores[row, : tried[row]].tolist()),
-            bool(converged[row, k - 1]),
+            weights[row, :k],
+            means[row, :k],
+            stds[row, :k],
+            sizes[row],
+            tuple(bics[row][: tried[row]]),
+            chosen_converged[row],
         )
         fits = SweepFits(
-            int(group.n[row]),
+            sizes[row],
             cold_n[row],
-            int(tried[row]),
+            tried[row],
             tables[0, row],
             tables[1, row],
             tables[2, row],
@@ -675,6 +754,8 @@ def fit_sweeps(
     sets: Sequence[NDArray[np.float64]],
     config: MixtureConfig | None = None,
     previous: Sequence[SweepFits | None] | None = None,
+    *,
+    compiled: bool = False,
 ) -> tuple[list[Mixture], list[SweepFits | None]]:
     """Fit a 1-D GMM to each sample set, N chosen by least BIC, all in batched EM.
 
@@ -713,38 +794,36 @@ def fit_sweeps(
     if not config.min_std > 0 or config.max_components < 1:
         msg = f"need min_std > 0 and max_components >= 1, got {config}"
         raise ValueError(msg)
-    checked = [_samples(s) for s in sets]
-    if previous is not None and len(previous) != len(checked):
-        msg = f"need one previous fit (or None) per set, got {len(previous)} for {len(checked)}"
+    reduced = _Reduced.of(sets)
+    if previous is not None and len(previous) != len(sets):
+        msg = f"need one previous fit (or None) per set, got {len(previous)} for {len(sets)}"
         raise ValueError(msg)
-    results: dict[int, Mixture] = {}
-    states: list[SweepFits | None] = [None] * len(checked)
+    results: list[Mixture | None] = [None] * len(sets)
+    states: list[SweepFits | None] = [None] * len(sets)
     # Each set is fitted cold, warm, or both ways keeping the better fit of each N.
-    plans: dict[_Plan, list[tuple[int, FloatArray, FloatArray]]] = {
-        "cold": [],
-        "warm": [],
-        "both": [],
-    }
-    for i, x in enumerate(checked):
-        values, counts = np.unique(x, return_counts=True)
-        if len(values) == 1:
-            one = Mixture(np.ones(1), x[:1].copy(), np.full(1, config.min_std), x.size)
-            results[i] = Mixture(one.weights, one.means, one.stds, x.size, (bic(x, one),))
+    plans: dict[_Plan, list[int]] = {"cold": [], "warm": [], "both": []}
+    distinct, sizes = reduced.distinct.tolist(), reduced.n.tolist()
+    for i in range(len(sets)):
+        if distinct[i] == 1:
+            x = reduced.values[reduced.offsets[i] : reduced.offsets[i] + 1]
+            one = Mixture(np.ones(1), x.copy(), np.full(1, config.min_std), sizes[i])
+            samples = np.full(sizes[i], x[0])
+            results[i] = Mixture(one.weights, one.means, one.stds, sizes[i], (bic(samples, one),))
             continue
-        plan = _plan(x.size, len(values), previous[i] if previous else None, config)
-        plans[plan].append((i, values, counts.astype(np.float64)))
-    for plan, reduced in plans.items():
-        for group in _groups(reduced):
+        plan = _plan(sizes[i], distinct[i], previous[i] if previous else None, config)
+        plans[plan].append(i)
+    for plan, indices in plans.items():
+        for group in reduced.groups(np.array(indices, dtype=np.intp)):
             rows = group.index.tolist()
             earlier = [f for f in (previous[i] for i in rows) if f is not None] if previous else []
-            sweeps = _fit_planned(plan, group, earlier, config)
+            sweeps = _fit_planned(plan, group, earlier, config, compiled)
             if plan == "warm":
                 cold_n = [f.cold_n for f in earlier]
             else:
                 cold_n = group.n.astype(int).tolist()
             for i, found in zip(rows, _results(group, sweeps, cold_n, config), strict=True):
                 results[i], states[i] = found
-    return [results[i] for i in range(len(checked))], states
+    return [m for m in results if m is not None], states
 
 
 _Plan = Literal["cold", "warm", "both"]
@@ -760,14 +839,19 @@ def _plan(n: int, distinct: int, before: SweepFits | None, config: MixtureConfig
 
 
 def _fit_planned(
-    plan: _Plan, group: _Group, earlier: Sequence[SweepFits], config: MixtureConfig
+    plan: _Plan,
+    group: _Group,
+    earlier: Sequence[SweepFits],
+    config: MixtureConfig,
+    compiled: bool = False,
 ) -> list[_Sweep]:
     """Every N's fit of the sets of ``group``, as ``plan`` says."""
     if plan == "cold":
-        return _fit_group(group, config)
+        return _fit_group(group, config, compiled)
     if plan == "warm":
-        return _fit_group_warm(group, earlier, config)
-    cold, warm = _fit_group(group, config), _fit_group_warm(group, earlier, config)
+        return _fit_group_warm(group, earlier, config, compiled)
+    cold = _fit_group(group, config, compiled)
+    warm = _fit_group_warm(group, earlier, config, compiled)
     return [_better(a, b) for a, b in zip(cold, warm, strict=True)]
 
 

@@ -31,6 +31,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.model import em_kernel
 from pipeline.model.allen import KEYPOINTS, RELATIONS, Keypoints, Relation
 from pipeline.model.apkm import PairModel, keypoint_differences
 from pipeline.model.batched_mixture import SweepFits, fit_sweeps
@@ -269,7 +270,10 @@ class Learner:
         else:
             previous = [f for pair in grown for f in self._fits.get(pair, [None] * 4)]
             fitted, fits = fit_sweeps(
-                sets, config.mixture, previous if config.warm_start else None
+                sets,
+                config.mixture,
+                previous if config.warm_start else None,
+                compiled=em_kernel.available(),
             )
         for i, pair in enumerate(grown):
             self._mixtures[pair] = fitted[4 * i : 4 * i + 4]

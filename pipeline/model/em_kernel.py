@@ -1,0 +1,124 @@
+"""Compiled EM for the batched fitter: one model at a time, fused E- and M-steps.
+
+:mod:`pipeline.model.batched_mixture` runs EM as numpy passes over models x components
+x values. Most of that time goes to ``exp`` (scalar in numpy on CPUs without AVX-512)
+and to the temporaries and per-call overhead of small batches. Here the same EM is a
+loop compiled by numba: each model's E-step, responsibilities and M-step moments in one
+pass over its values, with no padding, and a density clipped at e^-600 (where the
+numpy code clips too) is taken as that constant without calling ``exp`` (about half of
+all cells in the learning scenarios).
+
+The semantics are those of ``_em`` and ``_e_step`` there (variance floor, convergence
+on the mean log-likelihood, the race of starts after one iteration, log-space redo of a
+model where a sample's density underflows); only the order of floating-point sums
+differs, so a fit can differ from the numpy one in the last bits.
+
+numba is imported on first use: a process that never runs EM here does not pay for its
+import. Compiled code is cached on disk (``cache=True``), so only the first process
+after an install compiles (a few seconds).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["available", "em", "log_likelihoods"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+BoolArray = NDArray[np.bool_]
+
+_LOG_FLOOR: Final = -600.0
+_FLOOR_DENSITY: Final = math.exp(-600.0)
+_UNDERFLOW: Final = math.exp(-550.0)
+_TINY: Final = 10.0 * float(np.finfo(np.float64).eps)
+_HALF_LOG_2PI: Final = 0.5 * math.log(2.0 * math.pi)
+
+_kernels: dict[str, Any] = {}
+
+
+def available() -> bool:
+    """Whether numba can be imported (the compiled EM can run)."""
+    try:
+        _compiled()
+    except ImportError:
+        return False
+    return True
+
+
+def _compiled() -> dict[str, Any]:
+    """The compiled kernels, loaded from numba's cache (or compiled) on first use."""
+    if not _kernels:
+        from pipeline.model import _em_numba  # noqa: PLC0415 - lazy: numba's import is slow
+
+        _kernels.update(em=_em_numba.em, log_likelihoods=_em_numba.log_likelihoods)
+    return _kernels
+
+
+def em(  # noqa: PLR0913, PLR0917 - the arrays of a batch, and EM's three parameters
+    values: FloatArray,
+    counts: FloatArray,
+    distinct: IntArray,
+    rows: IntArray,
+    owner: IntArray,
+    start: tuple[FloatArray, FloatArray, FloatArray],
+    tol: float,
+    max_iter: int,
+    floor: float,
+    race: int,
+) -> tuple[tuple[FloatArray, FloatArray, FloatArray], FloatArray, BoolArray]:
+    """EM on the models ``rows`` of a group, as ``batched_mixture._em``.
+
+    Args:
+        values: (S, L) each set's centred distinct values, ascending.
+        counts: (S, L) their multiplicities.
+        distinct: (S,) how many values of each row are real (the rest is padding).
+        rows: (M,) the set of each model.
+        owner: (M,) ascending: models with the same owner are starts of one fit, of
+            which only the one of highest log-likelihood after ``race`` iterations goes
+            on (the first on a tie).
+        start: Weights, means and variances, each (M, k).
+        tol: Convergence threshold on the change of the mean log-likelihood.
+        max_iter: Iterations at most.
+        floor: Added to every variance (``min_std**2``).
+        race: Iterations before the race.
+
+    Returns:
+        The final parameters, their log-likelihoods (-inf for the starts that lost
+        the race) and whether EM converged, each per model.
+    """
+    w, m, v, log_l, converged = _compiled()["em"](
+        values,
+        counts,
+        distinct.astype(np.intp),
+        rows.astype(np.intp),
+        owner.astype(np.intp),
+        *(np.ascontiguousarray(p, dtype=np.float64) for p in start),
+        float(tol),
+        int(max_iter),
+        float(floor),
+        int(race),
+    )
+    return (w, m, v), log_l, converged
+
+
+def log_likelihoods(
+    values: FloatArray,
+    counts: FloatArray,
+    distinct: IntArray,
+    rows: IntArray,
+    params: tuple[FloatArray, FloatArray, FloatArray],
+) -> FloatArray:
+    """(M,) the log-likelihood of each model (each (M, k)) on its set ``rows``."""
+    result: FloatArray = _compiled()["log_likelihoods"](
+        values,
+        counts,
+        distinct.astype(np.intp),
+        rows.astype(np.intp),
+        *(np.ascontiguousarray(p, dtype=np.float64) for p in params),
+    )
+    return result
