@@ -77,7 +77,16 @@ from pipeline.model.truth import Truth, normalise
 from pipeline.stages.fit import DEFAULT_IGNORE
 from pipeline.stages.parallel import default_jobs, parallel_map
 from pipeline.stages.progress import progress_bar
-from quality import BARS, Compared, fit_chunk, random_sets
+from quality import (
+    BARS,
+    LABELLED,
+    LABELLED_DRAWS,
+    QUICK_LABELLED_DRAWS,
+    Compared,
+    fit_chunk,
+    labelled,
+    random_sets,
+)
 from report import render
 from scale import DEMOS, QUICK_DEMOS, bench_scale
 from whole import bench_evaluation, bench_fit_whole, bench_startup
@@ -469,6 +478,13 @@ def bench_quality(
         for n in sorted({min(n, len(data.prepared.demos)) for n in settings.draws}):
             blocks = merged(data.prepared, range(n)).blocks[0]
             draws.append(Draw(name, n, sorted(blocks), [blocks[p] for p in sorted(blocks)]))
+    clean = len(draws)  # the draws of the clean benchmarks come first
+    for name in LABELLED:
+        prepared = labelled(name, BUILD)
+        labelled_draws = QUICK_LABELLED_DRAWS if settings.quick else LABELLED_DRAWS
+        for n in sorted({min(n, len(prepared.demos)) for n in labelled_draws}):
+            blocks = merged(prepared, range(n)).blocks[0]
+            draws.append(Draw(name, n, sorted(blocks), [blocks[p] for p in sorted(blocks)]))
     loose = random_sets(np.random.default_rng(RANDOM_SEED), settings.random_sets)
     task = progress.add_task("(c) corpus: batched", total=len(draws) + 1)
     batched: list[Mixture] = []
@@ -511,7 +527,13 @@ def bench_quality(
         "bars": BARS,
         "draws": {name: sorted({d.demos for d in draws if d.source == name}) for name in datasets},
         "random_sets": settings.random_sets,
-        "corpus": Compared.joined(c for parts in by_source.values() for c in parts).figures(),
+        "corpus": Compared.joined(
+            c for source, parts in by_source.items() if source not in LABELLED for c in parts
+        ).figures(),
+        "labelled": Compared.joined(
+            c for source, parts in by_source.items() if source in LABELLED for c in parts
+        ).figures(),
+        "labelled_draws": sorted({d.demos for d in draws[clean:]}),
         "by_source": {s: Compared.joined(parts).figures() for s, parts in by_source.items()},
         "warm": {**Compared.joined(warm).figures(), "steps": sorted(reference.fits)},
         "sklearn_worker_peak_kib": max(peak for _, peak in fitted),

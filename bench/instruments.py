@@ -126,9 +126,11 @@ def instrumented(watch: Stopwatch, plans: Counter[str]) -> contextlib.AbstractCo
         sets: Sequence[NDArray[np.float64]],
         config: MixtureConfig | None = None,
         previous: Sequence[SweepFits | None] | None = None,
+        *,
+        compiled: bool = False,
     ) -> tuple[list[Mixture], list[SweepFits | None]]:
         with watch.timing("fit"):
-            found = fit_sweeps(sets, config, previous)
+            found = fit_sweeps(sets, config, previous, compiled=compiled)
         before = previous if previous is not None else [None] * len(sets)
         plans.update(plan_of(b, a) for b, a in zip(before, found[1], strict=True))
         return found

@@ -11,18 +11,32 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
 from numpy.typing import NDArray
 
 from instruments import peak_kib
+from pipeline.io.keypoints import read_keypoints
 from pipeline.model.allen import KEYPOINTS
 from pipeline.model.apkm import PairModel
 from pipeline.model.fuzzy import allen_degrees_of
+from pipeline.model.learning import Prepared, prepare
 from pipeline.model.mixture import Mixture, MixtureConfig, bic, fit_each
+from pipeline.model.timebase import NS_PER_S
+from pipeline.stages.fit import DEFAULT_IGNORE, learning_observations
 
-__all__ = ["BARS", "Compared", "fit_chunk", "random_sets"]
+__all__ = [
+    "BARS",
+    "LABELLED",
+    "LABELLED_DRAWS",
+    "QUICK_LABELLED_DRAWS",
+    "Compared",
+    "fit_chunk",
+    "labelled",
+    "random_sets",
+]
 
 FloatArray = NDArray[np.float64]
 Pair = tuple[str, str]
@@ -35,6 +49,19 @@ BARS: Final[dict[str, float]] = {
     "degrees_close": 0.99,  # of the pairs
 }
 FRAME: Final = 1 / 30  # s, the labels' frame grid
+# Human-like labels, beyond the clean benchmarks: annotation noise rounded to frames
+# (`make noisy`: every benchmark at four noise levels) and a repeated action learned as
+# its occurrences (stirring, `--occurrences`), whose sets mix tied frame values.
+LABELLED: Final = (
+    *(
+        f"noisy/{task}_sigma{sigma}"
+        for task in ("motor_disassembly", "muesli", "pouring")
+        for sigma in ("0.05", "0.1", "0.2", "0.3")
+    ),
+    "stirring+occurrences",
+)
+LABELLED_DRAWS: Final = (2, 5, 13, 34, 89)  # first n demonstrations of each
+QUICK_LABELLED_DRAWS: Final = (3, 8)
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,3 +159,27 @@ def random_sets(rng: np.random.Generator, count: int) -> list[FloatArray]:
 def fit_chunk(config: MixtureConfig, sets: Sequence[FloatArray]) -> tuple[list[Mixture], int]:
     """scikit-learn's fits of ``sets`` (in a worker), and the worker's peak memory (KiB)."""
     return fit_each(sets, config), peak_kib()
+
+
+def labelled(name: str, build: Path) -> Prepared:
+    """The observations of a :data:`LABELLED` source, as ``fit`` and ``evaluate`` learn them.
+
+    ``name`` is a folder of ``build`` holding ``keypoints.parquet``, with ``+occurrences``
+    for a repeated action's occurrences (``--occurrences``).
+
+    Raises:
+        InputError: The table is missing or invalid.
+    """
+    folder, _, how = name.partition("+")
+    table = learning_observations(
+        read_keypoints(build / folder / "keypoints.parquet"),
+        DEFAULT_IGNORE,
+        occurrences=how == "occurrences",
+    )
+    # As fit_table: times from each demonstration's first start, in integer ns first.
+    origin = table.groupby("demo_id")["start_ns"].transform("min")
+    start = ((table["start_ns"] - origin).to_numpy(np.int64) / NS_PER_S).astype(np.float64)
+    end = ((table["end_ns"] - origin).to_numpy(np.int64) / NS_PER_S).astype(np.float64)
+    return prepare(
+        table["demo_id"].astype(str).tolist(), table["action"].astype(str).tolist(), start, end
+    )

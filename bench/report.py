@@ -242,6 +242,12 @@ def _c(figures: Figures) -> list[str]:
         f"      {_quality(corpus, bars)}",
         *(f"      {_source(source, f)}" for source, f in c["by_source"].items()),
         (
+            f"    human-like labels (noisy benchmarks, stirring's occurrences; n = "
+            f"{', '.join(map(str, c['labelled_draws']))}): {c['labelled']['sets']} sets, "
+            f"{c['labelled']['pairs']} pairs"
+        ),
+        f"      {_quality(c['labelled'], bars)}",
+        (
             f"    warm-started fits of (b) at its {len(warm['steps'])} measured steps: "
             f"{warm['sets']} sets, {warm['pairs']} pairs"
         ),

@@ -4,25 +4,33 @@ Module-level functions, so that numba's on-disk cache (``cache=True``) finds the
 in the next process instead of compiling them anew.
 """
 
-# ruff: noqa: ANN001, ANN202, PLR0913, PLR0917
+# Compiled loops, untyped for numba and long by nature (one pass does what numpy does
+# in many): ruff's annotation, size and complexity rules do not apply here.
+# mypy: disallow-untyped-defs=False
+# ruff: noqa: ANN001, ANN202, C901, FBT003, PLR0912, PLR0913, PLR0915, PLR0917
 import math
 
 import numba
 import numpy as np
 
-from pipeline.model.em_kernel import (
-    _FLOOR_DENSITY as floor_density,
-    _HALF_LOG_2PI as half_log_2pi,
-    _LOG_FLOOR as log_floor,
-    _TINY as tiny,
-    _UNDERFLOW as underflow,
-)
+# As in batched_mixture: the clip of log densities, the density below which a sample
+# is redone in log space, sklearn's epsilon on responsibility sums.
+LOG_FLOOR = -600.0
+FLOOR_DENSITY = math.exp(LOG_FLOOR)
+UNDERFLOW = math.exp(-550.0)
+TINY = 10.0 * float(np.finfo(np.float64).eps)
+HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
 @numba.njit(cache=True, nogil=True)
-def step(x, c, length, w, m, v, out_w, out_m, out_v, q, d, total, floor, update):
-    # One E-step of the model (w, m, v) on x[:length] with counts c; with update,
-    # the M-step's parameters go to out_*. Returns the log-likelihood.
+def step(x, c, length, w, m, v, out_w, out_m, out_v, lo, hi, d, total, floor, update):
+    # One E-step of the model (w, m, v) on x[:length] (ascending) with counts c; with
+    # update, the M-step's parameters go to out_*. Returns the log-likelihood.
+    #
+    # Component j's log density exceeds the clip at -600 only where (x - m)^2 <
+    # 2 v (600 + ln w - ln(v) / 2): a run lo[j] .. hi[j] of the sorted values, found by
+    # bisection. Outside it the clipped density, e^-600, is left out of every sum: beside
+    # a total of at least e^-550 it changes nothing a double can hold.
     k = w.shape[0]
     a = np.empty(k)
     b = np.empty(k)
@@ -31,30 +39,42 @@ def step(x, c, length, w, m, v, out_w, out_m, out_v, q, d, total, floor, update)
         a[j] = -0.5 / v[j]
         b[j] = m[j] / v[j]
         e[j] = -0.5 * m[j] * b[j] - 0.5 * math.log(v[j]) + math.log(w[j])
+        reach = 2.0 * v[j] * (-LOG_FLOOR + math.log(w[j]) - 0.5 * math.log(v[j]))
+        if reach > 0.0:
+            r = math.sqrt(reach) * (1.0 + 1e-9) + 1e-12
+            lo[j] = np.searchsorted(x[:length], m[j] - r)
+            hi[j] = np.searchsorted(x[:length], m[j] + r, side="right")
+        else:
+            lo[j] = 0
+            hi[j] = 0
+    for i in range(length):
+        total[i] = 0.0
+    for j in range(k):
+        for i in range(lo[j], hi[j]):
+            xi = x[i]
+            p = a[j] * xi * xi + b[j] * xi + e[j]
+            dens = math.exp(p) if p > LOG_FLOOR else FLOOR_DENSITY
+            d[j, i] = dens
+            total[i] += dens
     lost = False
     for i in range(length):
-        xi = x[i]
-        xx = xi * xi
-        t = 0.0
-        for j in range(k):
-            p = a[j] * xx + b[j] * xi + e[j]
-            q[j, i] = p
-            dens = math.exp(p) if p > log_floor else floor_density
-            d[j, i] = dens
-            t += dens
-        total[i] = t
-        if t < underflow:
+        if total[i] < UNDERFLOW:
             lost = True
+            break
     log_l = 0.0
-    if lost:  # log-sum-exp: the largest term of each sample becomes exp(0) = 1
+    if lost:  # log-sum-exp over every cell: the largest term of each sample becomes 1
+        for j in range(k):
+            lo[j] = 0
+            hi[j] = length
         for i in range(length):
-            top = q[0, i]
+            xi = x[i]
+            top = a[0] * xi * xi + b[0] * xi + e[0]
             for j in range(1, k):
-                top = max(top, q[j, i])
+                top = max(top, a[j] * xi * xi + b[j] * xi + e[j])
             t = 0.0
             for j in range(k):
-                p = q[j, i] - top
-                dens = math.exp(p) if p > log_floor else floor_density
+                p = a[j] * xi * xi + b[j] * xi + e[j] - top
+                dens = math.exp(p) if p > LOG_FLOOR else FLOOR_DENSITY
                 d[j, i] = dens
                 t += dens
             total[i] = t
@@ -63,32 +83,32 @@ def step(x, c, length, w, m, v, out_w, out_m, out_v, q, d, total, floor, update)
     for i in range(length):
         log_l += c[i] * math.log(total[i])
         n += c[i]
-    log_l -= half_log_2pi * n
+    log_l -= HALF_LOG_2PI * n
     if not update:
         return log_l
-    s0 = np.zeros(k)
-    s1 = np.zeros(k)
-    s2 = np.zeros(k)
     for i in range(length):
-        xi = x[i]
-        xx = xi * xi
-        share = c[i] / total[i]
-        for j in range(k):
-            r = d[j, i] * share
-            s0[j] += r
-            s1[j] += r * xi
-            s2[j] += r * xx
+        total[i] = c[i] / total[i]  # each value's share of its responsibilities
     norm = 0.0
     for j in range(k):
-        nk = s0[j] + tiny
-        mean = s1[j] / nk
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for i in range(lo[j], hi[j]):
+            xi = x[i]
+            r = d[j, i] * total[i]
+            s0 += r
+            s1 += r * xi
+            s2 += r * xi * xi
+        nk = s0 + TINY
+        mean = s1 / nk
         out_m[j] = mean
-        out_v[j] = max(s2[j] / nk - mean * mean, 0.0) + floor
+        out_v[j] = max(s2 / nk - mean * mean, 0.0) + floor
         out_w[j] = nk
         norm += nk
     for j in range(k):
         out_w[j] /= norm
     return log_l
+
 
 @numba.njit(cache=True, nogil=True)
 def em(values, counts, distinct, rows, owner, w0, m0, v0, tol, max_iter, floor, race):
@@ -100,7 +120,8 @@ def em(values, counts, distinct, rows, owner, w0, m0, v0, tol, max_iter, floor, 
     nw = np.empty(k)
     nm = np.empty(k)
     nv = np.empty(k)
-    q = np.empty((k, length))
+    lo = np.empty(k, dtype=np.intp)
+    hi = np.empty(k, dtype=np.intp)
     d = np.empty((k, length))
     total = np.empty(length)
     log_l = np.full(models, -np.inf)
@@ -116,7 +137,7 @@ def em(values, counts, distinct, rows, owner, w0, m0, v0, tol, max_iter, floor, 
         for i in range(size):
             n += c[i]
         for _ in range(min(race, max_iter)):
-            ll = step(x, c, size, w[r], m[r], v[r], nw, nm, nv, q, d, total, floor, True)
+            ll = step(x, c, size, w[r], m[r], v[r], nw, nm, nv, lo, hi, d, total, floor, True)
             w[r], m[r], v[r] = nw, nm, nv
             mean = ll / n
             if abs(mean - previous[r]) < tol:
@@ -148,22 +169,24 @@ def em(values, counts, distinct, rows, owner, w0, m0, v0, tol, max_iter, floor, 
             n += c[i]
         if not converged[r]:
             for _ in range(min(race, max_iter), max_iter):
-                ll = step(x, c, size, w[r], m[r], v[r], nw, nm, nv, q, d, total, floor, True)
+                ll = step(x, c, size, w[r], m[r], v[r], nw, nm, nv, lo, hi, d, total, floor, True)
                 w[r], m[r], v[r] = nw, nm, nv
                 mean = ll / n
                 if abs(mean - previous[r]) < tol:
                     converged[r] = True
                     break
                 previous[r] = mean
-        log_l[r] = step(x, c, size, w[r], m[r], v[r], nw, nm, nv, q, d, total, floor, False)
+        log_l[r] = step(x, c, size, w[r], m[r], v[r], nw, nm, nv, lo, hi, d, total, floor, False)
     return w, m, v, log_l, converged
+
 
 @numba.njit(cache=True, nogil=True)
 def log_likelihoods(values, counts, distinct, rows, w, m, v):
     models, k = w.shape
     length = values.shape[1]
     scratch = np.empty(k)
-    q = np.empty((k, length))
+    lo = np.empty(k, dtype=np.intp)
+    hi = np.empty(k, dtype=np.intp)
     d = np.empty((k, length))
     total = np.empty(length)
     out = np.empty(models)
@@ -171,7 +194,92 @@ def log_likelihoods(values, counts, distinct, rows, w, m, v):
         s = rows[r]
         out[r] = step(
             values[s], counts[s], distinct[s], w[r], m[r], v[r],
-            scratch, scratch, scratch, q, d, total, 1.0, False,
+            scratch, scratch, scratch, lo, hi, d, total, 1.0, False,
         )  # fmt: skip
     return out
 
+
+@numba.njit(cache=True, nogil=True)
+def partitions(atoms, p0, p1, p2, last, max_k, floor):
+    # The dynamic programme of batched_mixture._dp_partitions, set by set: for both
+    # run costs (k-means, classification likelihood) and k = 1 .. max_k, the best
+    # partition of each set's atoms into k runs, as (2, max_k, S, max_k + 1) values of
+    # ``atoms`` (k + 1 boundaries in row k - 1). Ties go to the smaller split, as argmin.
+    sets, size = atoms.shape
+    out = np.zeros((2, max_k, sets, max_k + 1), dtype=np.intp)
+    cost = np.full((2, size, size), np.inf)
+    best = np.empty(size)
+    new = np.empty(size)
+    choice = np.zeros((max_k, size), dtype=np.intp)
+    for s in range(sets):
+        for j in range(size):
+            for i in range(size):
+                w = p0[s, j] - p0[s, i]
+                if i < j and w > 0:
+                    s1 = p1[s, j] - p1[s, i]
+                    sse = max(p2[s, j] - p2[s, i] - s1 * s1 / w, 0.0)
+                    variance = sse / w + floor
+                    like = 0.5 * math.log(variance) + 0.5 * sse / (variance * w) - math.log(w)
+                    cost[0, j, i] = sse
+                    cost[1, j, i] = like * w
+                else:
+                    cost[0, j, i] = np.inf
+                    cost[1, j, i] = np.inf
+        for c in range(2):
+            for j in range(size):
+                best[j] = np.inf
+            best[0] = 0.0
+            for k in range(max_k):
+                for j in range(size):
+                    arg = 0
+                    low = best[0] + cost[c, j, 0]
+                    for i in range(1, size):
+                        t = best[i] + cost[c, j, i]
+                        if t < low:
+                            low = t
+                            arg = i
+                    choice[k, j] = arg
+                    new[j] = low
+                for j in range(size):
+                    best[j] = new[j]
+            for k in range(1, max_k + 1):
+                at = last[s]
+                out[c, k - 1, s, k] = atoms[s, at]
+                for level in range(k, 0, -1):
+                    at = choice[level - 1, at]
+                    out[c, k - 1, s, level - 1] = atoms[s, at]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def lloyd(values, distinct, p0, p1, bounds, max_iter):
+    # batched_mixture._lloyd set by set: Lloyd's iterations on run partitions (M, k + 1)
+    # of the sorted values until no boundary moves (or max_iter).
+    models, edges = bounds.shape
+    k = edges - 1
+    out = bounds.copy()
+    means = np.empty(k)
+    moved = np.empty(edges, dtype=np.intp)
+    for s in range(models):
+        size = distinct[s]
+        b = out[s]
+        for _ in range(max_iter):
+            for r in range(k):
+                means[r] = (p1[s, b[r + 1]] - p1[s, b[r]]) / (p0[s, b[r + 1]] - p0[s, b[r]])
+            moved[0] = 0
+            moved[k] = size
+            top = 0
+            for r in range(k - 1):
+                middle = 0.5 * (means[r + 1] + means[r])
+                cut = np.searchsorted(values[s, :size], middle, side="right")
+                cut = min(max(cut, r + 1), size - (k - 1) + r)
+                top = max(top, cut - r) if r > 0 else cut - r
+                moved[r + 1] = top + r
+            same = True
+            for r in range(edges):
+                if moved[r] != b[r]:
+                    same = False
+                    b[r] = moved[r]
+            if same:
+                break
+    return out

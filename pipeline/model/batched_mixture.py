@@ -252,7 +252,7 @@ def _run_sums(
     return p0, p1, p2
 
 
-def _lloyd(group: _Group, bounds: IntArray) -> IntArray:
+def _lloyd(group: _Group, bounds: IntArray, *, compiled: bool = False) -> IntArray:
     """Lloyd's k-means iterations on run partitions (S, k + 1) until no boundary moves.
 
     In one dimension a point's nearest centre changes at the midpoints of adjacent
@@ -260,6 +260,9 @@ def _lloyd(group: _Group, bounds: IntArray) -> IntArray:
     first value above its midpoint (a value at a midpoint goes to the lower run). The
     k-means objective never grows, and the partition ends at a fixed point.
     """
+    if compiled:
+        prefix = (group.prefix[0], group.prefix[1])
+        return em_kernel.lloyd(group.values, group.distinct, prefix, bounds, _LLOYD_ITER)
     above = np.where(group.counts > 0, group.values, np.inf)
     bounds = bounds.copy()
     active = np.arange(len(bounds))  # the partitions still moving
@@ -302,7 +305,7 @@ def _run_costs(
 
 
 def _dp_partitions(
-    group: _Group, max_k: int, floor: float
+    group: _Group, max_k: int, floor: float, compiled: bool = False
 ) -> tuple[list[IntArray], list[IntArray]]:
     """The best partitions of every set into k runs, k = 1 .. max_k, for both run costs.
 
@@ -328,6 +331,12 @@ def _dp_partitions(
     p0, p1, p2 = (np.take_along_axis(p, atoms, axis=1) for p in group.prefix)
     size = atoms.shape[1]
     last = np.count_nonzero(np.diff(atoms, axis=1), axis=1)
+    if compiled:
+        table = em_kernel.partitions(atoms, (p0, p1, p2), last, max_k, floor)
+        return (
+            [table[0, k - 1, :, : k + 1] for k in range(1, max_k + 1)],
+            [table[1, k - 1, :, : k + 1] for k in range(1, max_k + 1)],
+        )
     later = np.tri(size, k=-1, dtype=bool)  # [j, i]: i < j
     choice = np.zeros((max_k, 2, s_count, size), dtype=np.intp)
     rows = max(1, _DP_CELLS // (2 * size**2))
@@ -521,7 +530,7 @@ class _Sweep:
     bic: FloatArray
 
 
-def _batched_em(
+def _batched_em(  # noqa: PLR0913, PLR0917 - a batch's arrays, and how to run EM on them
     group: _Group,
     rows: IntArray,
     start: Params,
@@ -601,7 +610,7 @@ def _fit_k(
 def _fit_group(group: _Group, config: MixtureConfig, compiled: bool = False) -> list[_Sweep]:
     """Fit every N of every set of ``group``; element N - 1 holds the fits with N."""
     max_k = int(min(config.max_components, group.distinct[-1]))
-    kmeans, likelihood = _dp_partitions(group, max_k, config.min_std**2)
+    kmeans, likelihood = _dp_partitions(group, max_k, config.min_std**2, compiled)
     sweeps = []
     for k in range(1, max_k + 1):
         # Sets are sorted by their number of distinct values: those that allow k
@@ -611,21 +620,30 @@ def _fit_group(group: _Group, config: MixtureConfig, compiled: bool = False) -> 
             candidates = [kmeans[0][first:]]
         else:
             tail = group.rows(np.arange(first, len(group.index)))
-            candidates = [_lloyd(tail, kmeans[k - 1][first:]), likelihood[k - 1][first:]]
+            candidates = [
+                _lloyd(tail, kmeans[k - 1][first:], compiled=compiled),
+                likelihood[k - 1][first:],
+            ]
         sweeps.append(_fit_k(group, first, candidates, config, compiled))
     return sweeps
 
 
 def _fit_group_warm(
-    group: _Group, previous: Sequence[SweepFits], config: MixtureConfig, compiled: bool = False
+    group: _Group,
+    previous: Sequence[SweepFits],
+    added: Sequence[FloatArray],
+    config: MixtureConfig,
+    compiled: bool = False,
 ) -> list[_Sweep]:
     """As :func:`_fit_group`, each N's EM started from the set's previous fit with N.
 
     ``previous[row]`` is the earlier fit of set ``row`` of ``group``, with every N the
-    set allows now. An N whose previous BIC was more than :data:`_HOPELESS` above the
-    set's best is not refitted: its previous fit is scored on the grown set (one
-    E-step), which bounds its BIC from above; once that comes within reach of the best,
-    it is refitted again.
+    set allows now; ``added[row]`` the samples the set gained since (s). An N whose
+    previous BIC was more than :data:`_HOPELESS` above the set's best is not refitted:
+    its previous fit is scored on the grown set, which bounds its BIC from above; once
+    that comes within reach of the best, it is refitted again. Its parameters are those
+    its previous log-likelihood was computed with, so only the added samples need an
+    E-step: ln L(grown) = ln L(earlier) + ln L(added).
     """
     max_k = int(min(config.max_components, group.distinct[-1]))
     weights, means, variances, bics = (
@@ -634,6 +652,20 @@ def _fit_group_warm(
     )
     means -= group.shift[:, None, None]
     hopeful = bics <= bics.min(axis=1, keepdims=True) + _HOPELESS
+    # The earlier log-likelihood of each N, back from its BIC, and the added samples
+    # as a padded group of their own (ascending, centred as the set).
+    earlier_n = np.array([f.n for f in previous], dtype=np.float64)
+    penalty = (3 * np.arange(1, bics.shape[1] + 1) - 1)[None, :] * np.log(earlier_n)[:, None]
+    earlier_log_l = 0.5 * (penalty - bics)
+    lengths = np.array([len(a) for a in added], dtype=np.intp)
+    row = np.repeat(np.arange(len(added)), lengths)
+    order = np.lexsort((np.concatenate(added), row))
+    column = np.arange(len(row)) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    new_values = np.zeros((len(added), max(1, int(lengths.max(initial=0)))))
+    new_counts = np.zeros_like(new_values)
+    new_values[row, column] = np.concatenate(added)[order] - group.shift[row]
+    new_counts[row, column] = 1.0
+    new_powers = np.stack([new_values**2, new_values, np.ones_like(new_values)], axis=1)
     sweeps = []
     for k in range(1, max_k + 1):
         first = int(np.searchsorted(group.distinct, k))
@@ -663,11 +695,10 @@ def _fit_group_warm(
             r = rows[kept]
             old = (start[0][kept], start[1][kept], start[2][kept])
             if compiled:
-                log_l[kept] = em_kernel.log_likelihoods(
-                    group.values, group.counts, group.distinct, r, old
-                )
+                gained = em_kernel.log_likelihoods(new_values, new_counts, lengths, r, old)
             else:
-                log_l[kept] = _e_step(group.powers[r], group.counts[r], old)[0]
+                gained = _e_step(new_powers[r], new_counts[r], old)[0]
+            log_l[kept] = earlier_log_l[r, k - 1] + gained
         sweeps.append(_sweep(group, first, (params, log_l, converged)))
     return sweeps
 
@@ -780,7 +811,13 @@ def fit_sweeps(
         sets: Each (n_i,) samples, seconds.
         config: The sweep's parameters; ``seed`` is unused (the starts are
             deterministic).
-        previous: Per set, its earlier fits or ``None`` for a cold fit.
+        previous: Per set, its earlier fits or ``None`` for a cold fit. A set with
+            earlier fits grows by appending: they are the fits of its first ``n``
+            samples.
+        compiled: Run EM and the dynamic programme in the compiled kernels of
+            :mod:`pipeline.model.em_kernel` (numba must be installed): the same fits up
+            to the order of floating-point sums, several times faster, after a few
+            tenths of a second to import numba and load the kernels.
 
     Returns:
         One mixture per set, in order, and per set its fits for a later warm start
@@ -816,7 +853,15 @@ def fit_sweeps(
         for group in reduced.groups(np.array(indices, dtype=np.intp)):
             rows = group.index.tolist()
             earlier = [f for f in (previous[i] for i in rows) if f is not None] if previous else []
-            sweeps = _fit_planned(plan, group, earlier, config, compiled)
+            added = (
+                []
+                if plan == "cold"
+                else [
+                    np.asarray(sets[i], dtype=np.float64).ravel()[f.n :]
+                    for i, f in zip(rows, earlier, strict=True)
+                ]
+            )
+            sweeps = _fit_planned(plan, group, earlier, added, config, compiled)
             if plan == "warm":
                 cold_n = [f.cold_n for f in earlier]
             else:
@@ -838,20 +883,25 @@ def _plan(n: int, distinct: int, before: SweepFits | None, config: MixtureConfig
     return "both"
 
 
-def _fit_planned(
+def _fit_planned(  # noqa: PLR0913, PLR0917 - warm fits need the earlier fits and samples
     plan: _Plan,
     group: _Group,
     earlier: Sequence[SweepFits],
+    added: Sequence[FloatArray],
     config: MixtureConfig,
     compiled: bool = False,
 ) -> list[_Sweep]:
-    """Every N's fit of the sets of ``group``, as ``plan`` says."""
+    """Every N's fit of the sets of ``group``, as ``plan`` says.
+
+    ``earlier`` and ``added``, for warm fits: each set's previous fits and the samples it
+    gained since.
+    """
     if plan == "cold":
         return _fit_group(group, config, compiled)
     if plan == "warm":
-        return _fit_group_warm(group, earlier, config, compiled)
+        return _fit_group_warm(group, earlier, added, config, compiled)
     cold = _fit_group(group, config, compiled)
-    warm = _fit_group_warm(group, earlier, config, compiled)
+    warm = _fit_group_warm(group, earlier, added, config, compiled)
     return [_better(a, b) for a, b in zip(cold, warm, strict=True)]
 
 

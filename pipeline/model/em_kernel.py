@@ -20,23 +20,16 @@ after an install compiles (a few seconds).
 
 from __future__ import annotations
 
-import math
-from typing import Any, Final
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["available", "em", "log_likelihoods"]
+__all__ = ["available", "em", "lloyd", "log_likelihoods", "partitions"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 BoolArray = NDArray[np.bool_]
-
-_LOG_FLOOR: Final = -600.0
-_FLOOR_DENSITY: Final = math.exp(-600.0)
-_UNDERFLOW: Final = math.exp(-550.0)
-_TINY: Final = 10.0 * float(np.finfo(np.float64).eps)
-_HALF_LOG_2PI: Final = 0.5 * math.log(2.0 * math.pi)
 
 _kernels: dict[str, Any] = {}
 
@@ -55,7 +48,12 @@ def _compiled() -> dict[str, Any]:
     if not _kernels:
         from pipeline.model import _em_numba  # noqa: PLC0415 - lazy: numba's import is slow
 
-        _kernels.update(em=_em_numba.em, log_likelihoods=_em_numba.log_likelihoods)
+        _kernels.update(
+            em=_em_numba.em,
+            log_likelihoods=_em_numba.log_likelihoods,
+            partitions=_em_numba.partitions,
+            lloyd=_em_numba.lloyd,
+        )
     return _kernels
 
 
@@ -122,3 +120,60 @@ def log_likelihoods(
         *(np.ascontiguousarray(p, dtype=np.float64) for p in params),
     )
     return result
+
+
+def partitions(
+    atoms: IntArray,
+    prefix: tuple[FloatArray, FloatArray, FloatArray],
+    last: IntArray,
+    max_k: int,
+    floor: float,
+) -> IntArray:
+    """The dynamic programme of ``batched_mixture._dp_partitions``, compiled.
+
+    Args:
+        atoms: (S, A + 1) each set's atom boundaries (indices of its distinct values).
+        prefix: (S, A + 1) each, the prefix sums of counts, x and x**2 at them.
+        last: (S,) how many atoms each set has.
+        max_k: Largest number of runs.
+        floor: ``min_std**2``, in the likelihood cost.
+
+    Returns:
+        (2, max_k, S, max_k + 1): for the k-means and the likelihood cost, for k = 1 ..
+        ``max_k``, the k + 1 boundaries (in distinct values) of each set's best
+        partition into k runs, in the first k + 1 columns.
+    """
+    found: IntArray = _compiled()["partitions"](
+        np.ascontiguousarray(atoms, dtype=np.intp),
+        *(np.ascontiguousarray(p, dtype=np.float64) for p in prefix),
+        np.ascontiguousarray(last, dtype=np.intp),
+        int(max_k),
+        float(floor),
+    )
+    return found
+
+
+def lloyd(
+    values: FloatArray,
+    distinct: IntArray,
+    prefix: tuple[FloatArray, FloatArray],
+    bounds: IntArray,
+    max_iter: int,
+) -> IntArray:
+    """``batched_mixture._lloyd`` compiled: Lloyd's iterations on run partitions.
+
+    Args:
+        values: (M, L) each model's set's centred distinct values, ascending.
+        distinct: (M,) how many of them are real.
+        prefix: (M, L + 1) each, prefix sums of counts and of counts x.
+        bounds: (M, k + 1) the starting run boundaries.
+        max_iter: Iterations at most.
+    """
+    moved: IntArray = _compiled()["lloyd"](
+        np.ascontiguousarray(values, dtype=np.float64),
+        np.ascontiguousarray(distinct, dtype=np.intp),
+        *(np.ascontiguousarray(p, dtype=np.float64) for p in prefix),
+        np.ascontiguousarray(bounds, dtype=np.intp),
+        int(max_iter),
+    )
+    return moved
