@@ -42,6 +42,7 @@ gets in another batch (the padding changes the order of floating-point sums).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -84,6 +85,8 @@ _RACE: Final = 1
 # tests/model/test_learning.py then falls to 91%.
 _COLD_BELOW: Final = 20
 _REFIT_GROWTH: Final = 1.25
+# The best N of a cold fit goes on until EM gains less than this times tol (see _polish).
+_POLISH: Final = 1e-3
 # In a warm fit, an N whose BIC was this far above the set's best is only rescored. A
 # few new samples move a BIC by a few units; 10 is "very strong" evidence against a
 # model on Kass and Raftery's scale, so such an N does not become the best in one step.
@@ -862,6 +865,8 @@ def fit_sweeps(
                 ]
             )
             sweeps = _fit_planned(plan, group, earlier, added, config, compiled)
+            if plan != "warm":
+                sweeps = _polish(group, sweeps, config, compiled=compiled)
             if plan == "warm":
                 cold_n = [f.cold_n for f in earlier]
             else:
@@ -903,6 +908,57 @@ def _fit_planned(  # noqa: PLR0913, PLR0917 - warm fits need the earlier fits an
     cold = _fit_group(group, config, compiled)
     warm = _fit_group_warm(group, earlier, added, config, compiled)
     return [_better(a, b) for a, b in zip(cold, warm, strict=True)]
+
+
+def _polish(
+    group: _Group, sweeps: list[_Sweep], config: MixtureConfig, *, compiled: bool = False
+) -> list[_Sweep]:
+    """The sweeps with each set's best N refitted from its fit until EM has settled.
+
+    EM stops where the mean log-likelihood gains less than ``tol`` an iteration, short
+    of the optimum by up to about ``tol`` per sample in each fitter's own way: two
+    fitters in the same optimum then differ by up to 1e-4 in BIC, more than the quality
+    bar's tolerance on small sets. So the fit of least BIC of each set goes on from
+    where it stopped, to :data:`_POLISH` times ``tol``; EM never lowers the likelihood,
+    so neither its BIC nor the choice of N gets worse.
+    """
+    scores = np.full((len(group.index), len(sweeps)), np.inf)
+    for k, sweep in enumerate(sweeps, start=1):
+        scores[sweep.first :, k - 1] = sweep.bic
+    picks = np.argmin(scores, axis=1)
+    tight = dataclasses.replace(config, tol=config.tol * _POLISH)
+    polished = []
+    for k, sweep in enumerate(sweeps, start=1):
+        chosen = np.flatnonzero(picks[sweep.first :] == k - 1)
+        if chosen.size == 0:
+            polished.append(sweep)
+            continue
+        start = tuple(p[chosen] for p in sweep.params)
+        params, log_l, _ = _batched_em(
+            group,
+            chosen + sweep.first,
+            (start[0], start[1], start[2]),
+            np.arange(chosen.size),
+            tight,
+            compiled,
+        )
+        refit = -2.0 * log_l + (3 * k - 1) * np.log(group.n[chosen + sweep.first])
+        better = refit < sweep.bic[chosen]
+        take = chosen[better]
+        new_params = tuple(p.copy() for p in sweep.params)
+        for out, p in zip(new_params, params, strict=True):
+            out[take] = p[better]
+        bic_k = sweep.bic.copy()
+        bic_k[take] = refit[better]
+        polished.append(
+            _Sweep(
+                sweep.first,
+                (new_params[0], new_params[1], new_params[2]),
+                sweep.converged,
+                bic_k,
+            )
+        )
+    return polished
 
 
 def _better(a: _Sweep, b: _Sweep) -> _Sweep:
