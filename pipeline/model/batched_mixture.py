@@ -30,6 +30,11 @@ reference's semantics:
   on the bundled benchmarks its leader is the start that would end higher in 93% of
   the fits where the two differ.
 
+- **Polish.** EM stops short of the optimum by up to about ``tol`` per sample, in each
+  fitter's own way; on small frame-rounded sets two fitters in the same optimum then
+  differ by 1e-4 in BIC. The best N of each cold fit goes on to ``tol`` x
+  :data:`_POLISH` (:func:`_polish`), which can only lower its BIC.
+
 Labels sit on a frame grid, so ties are frequent: a set is reduced to its distinct
 values and their counts, and every sum over samples is a count-weighted sum over
 distinct values. Each set is centred on its mean (a translation changes no likelihood),
@@ -38,6 +43,12 @@ distinct values are fitted together, padded to a common length with zero counts.
 
 Fits are deterministic, but a set's result can differ in the last bits from the one it
 gets in another batch (the padding changes the order of floating-point sums).
+
+With ``compiled`` (:func:`fit_sweeps`; the learner's choice when numba is installed),
+EM, the dynamic programme and Lloyd's iterations run as the loops of
+:mod:`pipeline.model.em_kernel` instead: the same partitions, EM to the last bits of
+its sums. numba's import and cached kernels cost a few tenths of a second a process,
+which a single ``fit`` does not win back, so only the learning scenarios use them.
 """
 
 from __future__ import annotations

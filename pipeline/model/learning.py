@@ -15,7 +15,9 @@ before, so :class:`Learner` keeps what a new demonstration does not change:
 - the GMMs of a pair that grew start their EM from the previous step's fits
   (:func:`~pipeline.model.batched_mixture.fit_sweeps`, warm starts), unless
   ``warm_start`` is off or a reference fitter (scikit-learn) is chosen, which fits
-  every set cold as ``ttm-pipe fit`` does.
+  every set cold as ``ttm-pipe fit`` does; with numba installed, in the compiled
+  kernels of :mod:`~pipeline.model.em_kernel` (a scenario runs long enough to repay
+  their load).
 
 Every step's inference is the one of :func:`~pipeline.model.inference.infer_constraints`
 (degrees, greedy path-consistent STTCs, subtasks), without the SSTTCs, which are not

@@ -11,9 +11,10 @@ import pytest
 from numpy.typing import NDArray
 
 from pipeline.io.keypoints import read_keypoints
+from pipeline.model import em_kernel
 from pipeline.model.allen import KEYPOINTS
 from pipeline.model.apkm import keypoint_differences
-from pipeline.model.batched_mixture import fit_mixture_batched, fit_mixtures
+from pipeline.model.batched_mixture import fit_mixture_batched, fit_mixtures, fit_sweeps
 from pipeline.model.fuzzy import point_degrees
 from pipeline.model.mixture import Mixture, MixtureConfig, bic, fit_mixture
 from pipeline.model.timebase import NS_PER_S
@@ -245,3 +246,61 @@ def test_a_config_without_a_floor_is_rejected() -> None:
 
 def test_no_sets_give_no_mixtures() -> None:
     assert fit_mixtures([]) == []
+
+
+@pytest.mark.parametrize(
+    "frames",
+    [
+        [-62, -79, -57, -48, -101, -48, -69, -53, -65, -69, -65, -49, -70],
+        [-99, -125, -98, -124, -96, -95, -122, -114, -133, -96, -144, -109, -134],
+    ],
+)
+def test_small_frame_rounded_sets_in_sklearns_optimum_are_no_worse_than_sklearn(
+    frames: list[int],
+) -> None:
+    # A noisy benchmark's sets of 13 samples, where both fitters end in the same optimum:
+    # stopped where EM gains less than tol, ours was 1e-4 short of sklearn, 5 times the
+    # bar's tolerance (the best N's fit now goes on, out of that slack).
+    x = np.array(frames) / 30
+    ours, theirs = bic(x, fit_mixture_batched(x)), bic(x, fit_mixture(x))
+    assert ours <= theirs + 1e-6 * abs(theirs)
+
+
+needs_numba = pytest.mark.skipif(not em_kernel.available(), reason="numba is not installed")
+
+
+@needs_numba
+def test_the_compiled_kernels_give_the_numpy_fits(compared: Compared) -> None:
+    config = MixtureConfig()
+    numpy_fits, _ = fit_sweeps(compared.sets, config)
+    compiled, _ = fit_sweeps(compared.sets, config, compiled=True)
+    for a, b in zip(numpy_fits, compiled, strict=True):
+        assert a.components == b.components
+        assert b.bic == pytest.approx(a.bic, rel=1e-9, abs=1e-9)
+        assert b.means == pytest.approx(a.means, abs=1e-6)
+        assert b.stds == pytest.approx(a.stds, rel=1e-6)
+        assert b.weights == pytest.approx(a.weights, abs=1e-6)
+
+
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])
+def test_warm_bics_are_each_ns_bic_on_the_grown_set(compiled: bool) -> None:
+    # Warm fits score an N they do not refit from its earlier log-likelihood plus the
+    # added samples' own: every N's BIC must still be that of its parameters on the
+    # whole grown set, as computed from scratch.
+    rng = np.random.default_rng(7)
+    sets = random_sets(rng, 40)
+    fits = fit_sweeps([x[: len(x) // 2 + 1] for x in sets], compiled=compiled)[1]
+    for grow in (len(x) // 2 + 2 for x in sets), (len(x) for x in sets):
+        grown = [x[:n] for x, n in zip(sets, grow, strict=True)]
+        fits = fit_sweeps(grown, previous=fits, compiled=compiled)[1]
+        for x, f in zip(grown, fits, strict=True):
+            if f is None:
+                continue
+            for k in range(1, f.tried + 1):
+                mixture = Mixture(
+                    f.weights[k - 1, :k],
+                    f.means[k - 1, :k],
+                    np.sqrt(f.variances[k - 1, :k]),
+                    len(x),
+                )
+                assert f.bic[k - 1] == pytest.approx(bic(x, mixture), rel=1e-8, abs=1e-7)
