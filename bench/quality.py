@@ -50,18 +50,19 @@ BARS: Final[dict[str, float]] = {
 }
 FRAME: Final = 1 / 30  # s, the labels' frame grid
 # Human-like labels, beyond the clean benchmarks: annotation noise rounded to frames
-# (`make noisy`: every benchmark at four noise levels) and a repeated action learned as
-# its occurrences (stirring, `--occurrences`), whose sets mix tied frame values.
+# (`make noisy`, two of its four levels: about 4,400 sets a draw as it is) and a
+# repeated action learned as its occurrences (stirring, `--occurrences`), whose sets
+# mix tied frame values.
 LABELLED: Final = (
     *(
         f"noisy/{task}_sigma{sigma}"
         for task in ("motor_disassembly", "muesli", "pouring")
-        for sigma in ("0.05", "0.1", "0.2", "0.3")
+        for sigma in ("0.1", "0.3")
     ),
     "stirring+occurrences",
 )
-LABELLED_DRAWS: Final = (2, 5, 13, 34, 89)  # first n demonstrations of each
-QUICK_LABELLED_DRAWS: Final = (3, 8)
+LABELLED_DRAWS: Final = (3, 13, 55)  # first n demonstrations of each
+QUICK_LABELLED_DRAWS: Final = (3,)
 
 
 @dataclass(frozen=True, slots=True)
