@@ -30,6 +30,11 @@ reference's semantics:
   on the bundled benchmarks its leader is the start that would end higher in 93% of
   the fits where the two differ.
 
+- **Polish.** EM stops short of the optimum by up to about ``tol`` per sample, in each
+  fitter's own way; on small frame-rounded sets two fitters in the same optimum then
+  differ by 1e-4 in BIC. The best N of each cold fit goes on to ``tol`` x
+  :data:`_POLISH` (:func:`_polish`), which can only lower its BIC.
+
 Labels sit on a frame grid, so ties are frequent: a set is reduced to its distinct
 values and their counts, and every sum over samples is a count-weighted sum over
 distinct values. Each set is centred on its mean (a translation changes no likelihood),
@@ -38,10 +43,17 @@ distinct values are fitted together, padded to a common length with zero counts.
 
 Fits are deterministic, but a set's result can differ in the last bits from the one it
 gets in another batch (the padding changes the order of floating-point sums).
+
+With ``compiled`` (:func:`fit_sweeps`; the learner's choice when numba is installed),
+EM, the dynamic programme and Lloyd's iterations run as the loops of
+:mod:`pipeline.model.em_kernel` instead: the same partitions, EM to the last bits of
+its sums. numba's import and cached kernels cost a few tenths of a second a process,
+which a single ``fit`` does not win back, so only the learning scenarios use them.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -50,6 +62,7 @@ from typing import Final, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.model import em_kernel
 from pipeline.model.mixture import Mixture, MixtureConfig, bic
 
 __all__ = ["SweepFits", "fit_mixture_batched", "fit_mixtures", "fit_sweeps"]
@@ -83,6 +96,8 @@ _RACE: Final = 1
 # tests/model/test_learning.py then falls to 91%.
 _COLD_BELOW: Final = 20
 _REFIT_GROWTH: Final = 1.25
+# The best N of a cold fit goes on until EM gains less than this times tol (see _polish).
+_POLISH: Final = 1e-3
 # In a warm fit, an N whose BIC was this far above the set's best is only rescored. A
 # few new samples move a BIC by a few units; 10 is "very strong" evidence against a
 # model on Kass and Raftery's scale, so such an N does not become the best in one step.
@@ -154,24 +169,69 @@ class _Group:
         )
 
 
-def _groups(reduced: Sequence[tuple[int, FloatArray, FloatArray]]) -> list[_Group]:
-    """Group (index, distinct values, counts) by size; pad and centre each group."""
-    ordered = sorted(reduced, key=lambda r: (len(r[1]), r[0]))
-    groups: list[_Group] = []
-    first = 0
-    while first < len(ordered):
-        last = first + 1
-        while last < len(ordered) and (last + 1 - first) * len(ordered[last][1]) <= _GROUP_CELLS:
-            last += 1
-        chunk = ordered[first:last]
-        values = np.zeros((len(chunk), len(chunk[-1][1])))
-        counts = np.zeros_like(values)
-        for row, (_, v, c) in enumerate(chunk):
-            values[row, : len(v)] = v
-            counts[row, : len(c)] = c
-        groups.append(_Group.of(np.array([r[0] for r in chunk], dtype=np.intp), values, counts))
-        first = last
-    return groups
+@dataclass(frozen=True, slots=True)
+class _Reduced:
+    """All sets reduced to their distinct values at once (one sort, no loop over sets).
+
+    Attributes:
+        values: Every set's distinct values, ascending, set after set.
+        counts: The multiplicity of each.
+        offsets: (S + 1,) set s holds ``values[offsets[s] : offsets[s + 1]]``.
+        distinct: (S,) number of distinct values of each set.
+        n: (S,) number of samples of each set.
+    """
+
+    values: FloatArray
+    counts: FloatArray
+    offsets: IntArray
+    distinct: IntArray
+    n: IntArray
+
+    @classmethod
+    def of(cls, sets: Sequence[NDArray[np.float64]]) -> _Reduced:
+        """The distinct values and counts of each set (as ``np.unique`` of each).
+
+        Raises:
+            ValueError: A set is empty or holds a non-finite value.
+        """
+        # Sorting each small set is faster than one lexsort of all (set, value) pairs.
+        flat = [np.sort(np.asarray(x, dtype=np.float64).ravel()) for x in sets]
+        n = np.array([x.size for x in flat], dtype=np.intp)
+        x = np.concatenate(flat) if flat else np.zeros(0)
+        if (n == 0).any() or not np.all(np.isfinite(x)):
+            msg = "a mixture needs at least one sample, all finite"
+            raise ValueError(msg)
+        owner = np.repeat(np.arange(len(flat)), n)
+        first = np.ones(len(x), dtype=bool)
+        first[1:] = (x[1:] != x[:-1]) | (owner[1:] != owner[:-1])
+        starts = np.flatnonzero(first)
+        counts = np.diff(np.append(starts, len(x))).astype(np.float64)
+        distinct = np.bincount(owner[starts], minlength=len(flat)).astype(np.intp)
+        offsets = np.concatenate([[0], np.cumsum(distinct)]).astype(np.intp)
+        return cls(x[starts], counts, offsets, distinct, n)
+
+    def groups(self, index: IntArray) -> list[_Group]:
+        """The sets ``index``, grouped by size, each group padded and centred."""
+        ordered = index[np.lexsort((index, self.distinct[index]))]
+        sizes = self.distinct[ordered].tolist()
+        groups: list[_Group] = []
+        first = 0
+        while first < len(ordered):
+            last = first + 1
+            while last < len(ordered) and (last + 1 - first) * sizes[last] <= _GROUP_CELLS:
+                last += 1
+            chunk = ordered[first:last]
+            lengths = self.distinct[chunk]
+            row = np.repeat(np.arange(len(chunk)), lengths)
+            column = np.arange(len(row)) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+            where = self.offsets[chunk][row] + column
+            values = np.zeros((len(chunk), sizes[last - 1]))
+            counts = np.zeros_like(values)
+            values[row, column] = self.values[where]
+            counts[row, column] = self.counts[where]
+            groups.append(_Group.of(chunk, values, counts))
+            first = last
+        return groups
 
 
 def _boundaries(cuts: IntArray, distinct: IntArray) -> IntArray:
@@ -206,7 +266,7 @@ def _run_sums(
     return p0, p1, p2
 
 
-def _lloyd(group: _Group, bounds: IntArray) -> IntArray:
+def _lloyd(group: _Group, bounds: IntArray, *, compiled: bool = False) -> IntArray:
     """Lloyd's k-means iterations on run partitions (S, k + 1) until no boundary moves.
 
     In one dimension a point's nearest centre changes at the midpoints of adjacent
@@ -214,6 +274,9 @@ def _lloyd(group: _Group, bounds: IntArray) -> IntArray:
     first value above its midpoint (a value at a midpoint goes to the lower run). The
     k-means objective never grows, and the partition ends at a fixed point.
     """
+    if compiled:
+        prefix = (group.prefix[0], group.prefix[1])
+        return em_kernel.lloyd(group.values, group.distinct, prefix, bounds, _LLOYD_ITER)
     above = np.where(group.counts > 0, group.values, np.inf)
     bounds = bounds.copy()
     active = np.arange(len(bounds))  # the partitions still moving
@@ -256,7 +319,7 @@ def _run_costs(
 
 
 def _dp_partitions(
-    group: _Group, max_k: int, floor: float
+    group: _Group, max_k: int, floor: float, compiled: bool = False
 ) -> tuple[list[IntArray], list[IntArray]]:
     """The best partitions of every set into k runs, k = 1 .. max_k, for both run costs.
 
@@ -282,6 +345,12 @@ def _dp_partitions(
     p0, p1, p2 = (np.take_along_axis(p, atoms, axis=1) for p in group.prefix)
     size = atoms.shape[1]
     last = np.count_nonzero(np.diff(atoms, axis=1), axis=1)
+    if compiled:
+        table = em_kernel.partitions(atoms, (p0, p1, p2), last, max_k, floor)
+        return (
+            [table[0, k - 1, :, : k + 1] for k in range(1, max_k + 1)],
+            [table[1, k - 1, :, : k + 1] for k in range(1, max_k + 1)],
+        )
     later = np.tri(size, k=-1, dtype=bool)  # [j, i]: i < j
     choice = np.zeros((max_k, 2, s_count, size), dtype=np.intp)
     rows = max(1, _DP_CELLS // (2 * size**2))
@@ -475,14 +544,33 @@ class _Sweep:
     bic: FloatArray
 
 
-def _batched_em(
-    group: _Group, rows: IntArray, start: Params, owner: IntArray, config: MixtureConfig
+def _batched_em(  # noqa: PLR0913, PLR0917 - a batch's arrays, and how to run EM on them
+    group: _Group,
+    rows: IntArray,
+    start: Params,
+    owner: IntArray,
+    config: MixtureConfig,
+    compiled: bool = False,
 ) -> tuple[Params, FloatArray, BoolArray]:
     """:func:`_em` on the models ``rows`` of ``group`` from ``start``, in cache-sized batches.
 
     ``owner`` (ascending) groups the models that are starts of one fit; a batch never
-    splits a fit.
+    splits a fit. With ``compiled``, :func:`pipeline.model.em_kernel.em` runs the same EM
+    on all of them in one call.
     """
+    if compiled:
+        return em_kernel.em(
+            group.values,
+            group.counts,
+            group.distinct,
+            rows,
+            owner,
+            start,
+            config.tol,
+            config.max_iter,
+            config.min_std**2,
+            _RACE,
+        )
     k = start[0].shape[1]
     starts_per_fit = max(1, len(owner) // max(1, len(np.unique(owner))))
     per_batch = max(1, _EM_CELLS // (k * group.values.shape[1] * starts_per_fit))
@@ -506,7 +594,13 @@ def _sweep(group: _Group, first: int, fit: tuple[Params, FloatArray, BoolArray])
     return _Sweep(first, (weights, means, variances), converged, bic_k)
 
 
-def _fit_k(group: _Group, first: int, candidates: list[IntArray], config: MixtureConfig) -> _Sweep:
+def _fit_k(
+    group: _Group,
+    first: int,
+    candidates: list[IntArray],
+    config: MixtureConfig,
+    compiled: bool = False,
+) -> _Sweep:
     """Fit k components to the sets ``first ..`` of ``group`` from each candidate start.
 
     ``candidates`` are partitions, each (S - first, k + 1), in order of preference.
@@ -521,16 +615,16 @@ def _fit_k(group: _Group, first: int, candidates: list[IntArray], config: Mixtur
     rows = owner + first
     p0, p1, p2 = (p[rows] for p in group.prefix)
     start = _hard_start((p0, p1, p2), stacked[which, owner], config.min_std**2)
-    params, log_l, converged = _batched_em(group, rows, start, owner, config)
+    params, log_l, converged = _batched_em(group, rows, start, owner, config, compiled)
     best = ~_race(owner, log_l)  # one per set, in set order
     chosen = (params[0][best], params[1][best], params[2][best])
     return _sweep(group, first, (chosen, log_l[best], converged[best]))
 
 
-def _fit_group(group: _Group, config: MixtureConfig) -> list[_Sweep]:
+def _fit_group(group: _Group, config: MixtureConfig, compiled: bool = False) -> list[_Sweep]:
     """Fit every N of every set of ``group``; element N - 1 holds the fits with N."""
     max_k = int(min(config.max_components, group.distinct[-1]))
-    kmeans, likelihood = _dp_partitions(group, max_k, config.min_std**2)
+    kmeans, likelihood = _dp_partitions(group, max_k, config.min_std**2, compiled)
     sweeps = []
     for k in range(1, max_k + 1):
         # Sets are sorted by their number of distinct values: those that allow k
@@ -540,21 +634,30 @@ def _fit_group(group: _Group, config: MixtureConfig) -> list[_Sweep]:
             candidates = [kmeans[0][first:]]
         else:
             tail = group.rows(np.arange(first, len(group.index)))
-            candidates = [_lloyd(tail, kmeans[k - 1][first:]), likelihood[k - 1][first:]]
-        sweeps.append(_fit_k(group, first, candidates, config))
+            candidates = [
+                _lloyd(tail, kmeans[k - 1][first:], compiled=compiled),
+                likelihood[k - 1][first:],
+            ]
+        sweeps.append(_fit_k(group, first, candidates, config, compiled))
     return sweeps
 
 
 def _fit_group_warm(
-    group: _Group, previous: Sequence[SweepFits], config: MixtureConfig
+    group: _Group,
+    previous: Sequence[SweepFits],
+    added: Sequence[FloatArray],
+    config: MixtureConfig,
+    compiled: bool = False,
 ) -> list[_Sweep]:
     """As :func:`_fit_group`, each N's EM started from the set's previous fit with N.
 
     ``previous[row]`` is the earlier fit of set ``row`` of ``group``, with every N the
-    set allows now. An N whose previous BIC was more than :data:`_HOPELESS` above the
-    set's best is not refitted: its previous fit is scored on the grown set (one
-    E-step), which bounds its BIC from above; once that comes within reach of the best,
-    it is refitted again.
+    set allows now; ``added[row]`` the samples the set gained since (s). An N whose
+    previous BIC was more than :data:`_HOPELESS` above the set's best is not refitted:
+    its previous fit is scored on the grown set, which bounds its BIC from above; once
+    that comes within reach of the best, it is refitted again. Its parameters are those
+    its previous log-likelihood was computed with, so only the added samples need an
+    E-step: ln L(grown) = ln L(earlier) + ln L(added).
     """
     max_k = int(min(config.max_components, group.distinct[-1]))
     weights, means, variances, bics = (
@@ -563,6 +666,20 @@ def _fit_group_warm(
     )
     means -= group.shift[:, None, None]
     hopeful = bics <= bics.min(axis=1, keepdims=True) + _HOPELESS
+    # The earlier log-likelihood of each N, back from its BIC, and the added samples
+    # as a padded group of their own (ascending, centred as the set).
+    earlier_n = np.array([f.n for f in previous], dtype=np.float64)
+    penalty = (3 * np.arange(1, bics.shape[1] + 1) - 1)[None, :] * np.log(earlier_n)[:, None]
+    earlier_log_l = 0.5 * (penalty - bics)
+    lengths = np.array([len(a) for a in added], dtype=np.intp)
+    row = np.repeat(np.arange(len(added)), lengths)
+    order = np.lexsort((np.concatenate(added), row))
+    column = np.arange(len(row)) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    new_values = np.zeros((len(added), max(1, int(lengths.max(initial=0)))))
+    new_counts = np.zeros_like(new_values)
+    new_values[row, column] = np.concatenate(added)[order] - group.shift[row]
+    new_counts[row, column] = 1.0
+    new_powers = np.stack([new_values**2, new_values, np.ones_like(new_values)], axis=1)
     sweeps = []
     for k in range(1, max_k + 1):
         first = int(np.searchsorted(group.distinct, k))
@@ -583,6 +700,7 @@ def _fit_group_warm(
                 (start[0][refit], start[1][refit], start[2][refit]),
                 np.arange(int(refit.sum())),
                 config,
+                compiled,
             )
             for out, p in zip(params, fitted, strict=True):
                 out[refit] = p
@@ -590,17 +708,13 @@ def _fit_group_warm(
         if kept.any():
             r = rows[kept]
             old = (start[0][kept], start[1][kept], start[2][kept])
-            log_l[kept] = _e_step(group.powers[r], group.counts[r], old)[0]
+            if compiled:
+                gained = em_kernel.log_likelihoods(new_values, new_counts, lengths, r, old)
+            else:
+                gained = _e_step(new_powers[r], new_counts[r], old)[0]
+            log_l[kept] = earlier_log_l[r, k - 1] + gained
         sweeps.append(_sweep(group, first, (params, log_l, converged)))
     return sweeps
-
-
-def _samples(samples: NDArray[np.float64]) -> FloatArray:
-    x = np.asarray(samples, dtype=np.float64).ravel()
-    if x.size == 0 or not np.all(np.isfinite(x)):
-        msg = "a mixture needs at least one sample, all finite"
-        raise ValueError(msg)
-    return x
 
 
 @dataclass(frozen=True, slots=True)
@@ -643,25 +757,35 @@ def _results(
         for table, p in zip(tables, sweep.params, strict=True):
             table[sweep.first :, k - 1, :k] = p
     tables[1] += group.shift[:, None, None]  # means back to seconds
-    tried = np.minimum(group.distinct, len(sweeps))
+    tried = np.minimum(group.distinct, len(sweeps)).tolist()
     picks = np.argmin(scores, axis=1)  # the first on a tie, as fit_mixture
+    every = np.arange(s_count)
+    # The chosen fit of each set, components sorted by mean (stable, as argsort of the
+    # k real ones: the columns beyond k, at +inf, sort last).
+    chosen = tables[:, every, picks]
+    beyond = np.arange(top)[None, :] > picks[:, None]
+    order = np.argsort(np.where(beyond, np.inf, chosen[1]), axis=1, kind="stable")
+    weights, means, variances = (np.take_along_axis(t, order, axis=1) for t in chosen)
+    stds = np.sqrt(variances)
+    ks = (picks + 1).tolist()
+    sizes = group.n.astype(int).tolist()
+    bics = scores.tolist()
+    chosen_converged = converged[every, picks].tolist()
     found = []
     for row in range(s_count):
-        k = int(picks[row]) + 1
-        weights, means, variances = (t[row, k - 1, :k] for t in tables)
-        order = np.argsort(means, kind="stable")
+        k = ks[row]
         mixture = Mixture(
-            weights[order],
-            means[order],
-            np.sqrt(variances[order]),
-            int(group.n[row]),
-            tuple(scores[row, : tried[row]].tolist()),
-            bool(converged[row, k - 1]),
+            weights[row, :k],
+            means[row, :k],
+            stds[row, :k],
+            sizes[row],
+            tuple(bics[row][: tried[row]]),
+            chosen_converged[row],
         )
         fits = SweepFits(
-            int(group.n[row]),
+            sizes[row],
             cold_n[row],
-            int(tried[row]),
+            tried[row],
             tables[0, row],
             tables[1, row],
             tables[2, row],
@@ -675,6 +799,8 @@ def fit_sweeps(
     sets: Sequence[NDArray[np.float64]],
     config: MixtureConfig | None = None,
     previous: Sequence[SweepFits | None] | None = None,
+    *,
+    compiled: bool = False,
 ) -> tuple[list[Mixture], list[SweepFits | None]]:
     """Fit a 1-D GMM to each sample set, N chosen by least BIC, all in batched EM.
 
@@ -699,7 +825,13 @@ def fit_sweeps(
         sets: Each (n_i,) samples, seconds.
         config: The sweep's parameters; ``seed`` is unused (the starts are
             deterministic).
-        previous: Per set, its earlier fits or ``None`` for a cold fit.
+        previous: Per set, its earlier fits or ``None`` for a cold fit. A set with
+            earlier fits grows by appending: they are the fits of its first ``n``
+            samples.
+        compiled: Run EM and the dynamic programme in the compiled kernels of
+            :mod:`pipeline.model.em_kernel` (numba must be installed): the same fits up
+            to the order of floating-point sums, several times faster, after a few
+            tenths of a second to import numba and load the kernels.
 
     Returns:
         One mixture per set, in order, and per set its fits for a later warm start
@@ -713,38 +845,46 @@ def fit_sweeps(
     if not config.min_std > 0 or config.max_components < 1:
         msg = f"need min_std > 0 and max_components >= 1, got {config}"
         raise ValueError(msg)
-    checked = [_samples(s) for s in sets]
-    if previous is not None and len(previous) != len(checked):
-        msg = f"need one previous fit (or None) per set, got {len(previous)} for {len(checked)}"
+    reduced = _Reduced.of(sets)
+    if previous is not None and len(previous) != len(sets):
+        msg = f"need one previous fit (or None) per set, got {len(previous)} for {len(sets)}"
         raise ValueError(msg)
-    results: dict[int, Mixture] = {}
-    states: list[SweepFits | None] = [None] * len(checked)
+    results: list[Mixture | None] = [None] * len(sets)
+    states: list[SweepFits | None] = [None] * len(sets)
     # Each set is fitted cold, warm, or both ways keeping the better fit of each N.
-    plans: dict[_Plan, list[tuple[int, FloatArray, FloatArray]]] = {
-        "cold": [],
-        "warm": [],
-        "both": [],
-    }
-    for i, x in enumerate(checked):
-        values, counts = np.unique(x, return_counts=True)
-        if len(values) == 1:
-            one = Mixture(np.ones(1), x[:1].copy(), np.full(1, config.min_std), x.size)
-            results[i] = Mixture(one.weights, one.means, one.stds, x.size, (bic(x, one),))
+    plans: dict[_Plan, list[int]] = {"cold": [], "warm": [], "both": []}
+    distinct, sizes = reduced.distinct.tolist(), reduced.n.tolist()
+    for i in range(len(sets)):
+        if distinct[i] == 1:
+            x = reduced.values[reduced.offsets[i] : reduced.offsets[i] + 1]
+            one = Mixture(np.ones(1), x.copy(), np.full(1, config.min_std), sizes[i])
+            samples = np.full(sizes[i], x[0])
+            results[i] = Mixture(one.weights, one.means, one.stds, sizes[i], (bic(samples, one),))
             continue
-        plan = _plan(x.size, len(values), previous[i] if previous else None, config)
-        plans[plan].append((i, values, counts.astype(np.float64)))
-    for plan, reduced in plans.items():
-        for group in _groups(reduced):
+        plan = _plan(sizes[i], distinct[i], previous[i] if previous else None, config)
+        plans[plan].append(i)
+    for plan, indices in plans.items():
+        for group in reduced.groups(np.array(indices, dtype=np.intp)):
             rows = group.index.tolist()
             earlier = [f for f in (previous[i] for i in rows) if f is not None] if previous else []
-            sweeps = _fit_planned(plan, group, earlier, config)
+            added = (
+                []
+                if plan == "cold"
+                else [
+                    np.asarray(sets[i], dtype=np.float64).ravel()[f.n :]
+                    for i, f in zip(rows, earlier, strict=True)
+                ]
+            )
+            sweeps = _fit_planned(plan, group, earlier, added, config, compiled)
+            if plan != "warm":
+                sweeps = _polish(group, sweeps, config, compiled=compiled)
             if plan == "warm":
                 cold_n = [f.cold_n for f in earlier]
             else:
                 cold_n = group.n.astype(int).tolist()
             for i, found in zip(rows, _results(group, sweeps, cold_n, config), strict=True):
                 results[i], states[i] = found
-    return [results[i] for i in range(len(checked))], states
+    return [m for m in results if m is not None], states
 
 
 _Plan = Literal["cold", "warm", "both"]
@@ -759,16 +899,77 @@ def _plan(n: int, distinct: int, before: SweepFits | None, config: MixtureConfig
     return "both"
 
 
-def _fit_planned(
-    plan: _Plan, group: _Group, earlier: Sequence[SweepFits], config: MixtureConfig
+def _fit_planned(  # noqa: PLR0913, PLR0917 - warm fits need the earlier fits and samples
+    plan: _Plan,
+    group: _Group,
+    earlier: Sequence[SweepFits],
+    added: Sequence[FloatArray],
+    config: MixtureConfig,
+    compiled: bool = False,
 ) -> list[_Sweep]:
-    """Every N's fit of the sets of ``group``, as ``plan`` says."""
+    """Every N's fit of the sets of ``group``, as ``plan`` says.
+
+    ``earlier`` and ``added``, for warm fits: each set's previous fits and the samples it
+    gained since.
+    """
     if plan == "cold":
-        return _fit_group(group, config)
+        return _fit_group(group, config, compiled)
     if plan == "warm":
-        return _fit_group_warm(group, earlier, config)
-    cold, warm = _fit_group(group, config), _fit_group_warm(group, earlier, config)
+        return _fit_group_warm(group, earlier, added, config, compiled)
+    cold = _fit_group(group, config, compiled)
+    warm = _fit_group_warm(group, earlier, added, config, compiled)
     return [_better(a, b) for a, b in zip(cold, warm, strict=True)]
+
+
+def _polish(
+    group: _Group, sweeps: list[_Sweep], config: MixtureConfig, *, compiled: bool = False
+) -> list[_Sweep]:
+    """The sweeps with each set's best N refitted from its fit until EM has settled.
+
+    EM stops where the mean log-likelihood gains less than ``tol`` an iteration, short
+    of the optimum by up to about ``tol`` per sample in each fitter's own way: two
+    fitters in the same optimum then differ by up to 1e-4 in BIC, more than the quality
+    bar's tolerance on small sets. So the fit of least BIC of each set goes on from
+    where it stopped, to :data:`_POLISH` times ``tol``; EM never lowers the likelihood,
+    so neither its BIC nor the choice of N gets worse.
+    """
+    scores = np.full((len(group.index), len(sweeps)), np.inf)
+    for k, sweep in enumerate(sweeps, start=1):
+        scores[sweep.first :, k - 1] = sweep.bic
+    picks = np.argmin(scores, axis=1)
+    tight = dataclasses.replace(config, tol=config.tol * _POLISH)
+    polished = []
+    for k, sweep in enumerate(sweeps, start=1):
+        chosen = np.flatnonzero(picks[sweep.first :] == k - 1)
+        if chosen.size == 0:
+            polished.append(sweep)
+            continue
+        start = tuple(p[chosen] for p in sweep.params)
+        params, log_l, _ = _batched_em(
+            group,
+            chosen + sweep.first,
+            (start[0], start[1], start[2]),
+            np.arange(chosen.size),
+            tight,
+            compiled,
+        )
+        refit = -2.0 * log_l + (3 * k - 1) * np.log(group.n[chosen + sweep.first])
+        better = refit < sweep.bic[chosen]
+        take = chosen[better]
+        new_params = tuple(p.copy() for p in sweep.params)
+        for out, p in zip(new_params, params, strict=True):
+            out[take] = p[better]
+        bic_k = sweep.bic.copy()
+        bic_k[take] = refit[better]
+        polished.append(
+            _Sweep(
+                sweep.first,
+                (new_params[0], new_params[1], new_params[2]),
+                sweep.converged,
+                bic_k,
+            )
+        )
+    return polished
 
 
 def _better(a: _Sweep, b: _Sweep) -> _Sweep:

@@ -15,7 +15,9 @@ before, so :class:`Learner` keeps what a new demonstration does not change:
 - the GMMs of a pair that grew start their EM from the previous step's fits
   (:func:`~pipeline.model.batched_mixture.fit_sweeps`, warm starts), unless
   ``warm_start`` is off or a reference fitter (scikit-learn) is chosen, which fits
-  every set cold as ``ttm-pipe fit`` does.
+  every set cold as ``ttm-pipe fit`` does; with numba installed, in the compiled
+  kernels of :mod:`~pipeline.model.em_kernel` (a scenario runs long enough to repay
+  their load).
 
 Every step's inference is the one of :func:`~pipeline.model.inference.infer_constraints`
 (degrees, greedy path-consistent STTCs, subtasks), without the SSTTCs, which are not
@@ -31,6 +33,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.model import em_kernel
 from pipeline.model.allen import KEYPOINTS, RELATIONS, Keypoints, Relation
 from pipeline.model.apkm import PairModel, keypoint_differences
 from pipeline.model.batched_mixture import SweepFits, fit_sweeps
@@ -269,7 +272,10 @@ class Learner:
         else:
             previous = [f for pair in grown for f in self._fits.get(pair, [None] * 4)]
             fitted, fits = fit_sweeps(
-                sets, config.mixture, previous if config.warm_start else None
+                sets,
+                config.mixture,
+                previous if config.warm_start else None,
+                compiled=em_kernel.available(),
             )
         for i, pair in enumerate(grown):
             self._mixtures[pair] = fitted[4 * i : 4 * i + 4]
