@@ -263,8 +263,9 @@ def test_input_that_cannot_be_cross_validated_is_one_line_naming_the_file(
 def test_bad_options_are_one_error_line(
     cli: Cli, tmp_path: Path, args: tuple[str, ...], expected: str
 ) -> None:
-    missing = tmp_path / "never-read.parquet"  # options are checked before the input
-    line = error_line(cli("validate", missing, "-o", tmp_path / "out", *args))
+    table = tmp_path / "never-read.parquet"  # options are checked before the input is read
+    table.write_text("not a table")
+    line = error_line(cli("validate", table, "-o", tmp_path / "out", *args))
     assert line.startswith(f"error: {expected}")
     assert not (tmp_path / "out").exists()
 
