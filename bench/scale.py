@@ -65,3 +65,11 @@ def bench_scale(quick: bool) -> dict[str, Any]:
     figures["runs"] = runs
     figures["identical"] = runs[0]["sha256"] == runs[1]["sha256"]
     return figures
+
+
+if __name__ == "__main__":
+    # Section (e) alone: ``python bench/scale.py`` (10,000 demonstrations; ``quick`` for 1,000).
+    import json
+    import sys
+
+    sys.stdout.write(json.dumps(bench_scale("quick" in sys.argv[1:]), indent=1) + "\n")

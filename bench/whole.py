@@ -19,13 +19,13 @@ the ``ttm-pipe`` console script, against a reference run in the same section:
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Final
@@ -77,34 +77,52 @@ def ttm() -> list[str]:
     return [sys.executable, "-c", "from pipeline.cli import main; main()"]
 
 
+# Linux keeps a process's peak memory across exec: a command started straight from this
+# process (hundreds of MiB by (e)) would report this process's peak as its own. So a
+# small launcher, started from here, forks and execs the command, times it and reads
+# its peak with os.wait4; the command's own start-up is all the timing holds.
+_LAUNCHER: Final = """
+import json, os, sys, time
+began = time.perf_counter()
+pid = os.fork()
+if pid == 0:
+    os.execvp(sys.argv[2], sys.argv[2:])
+_, status, usage = os.wait4(pid, 0)
+seconds = time.perf_counter() - began
+with open(sys.argv[1], "w") as out:
+    json.dump({"seconds": seconds, "peak_kib": usage.ru_maxrss}, out)
+sys.exit(os.waitstatus_to_exitcode(status))
+"""
+
+
 def run(
     command: Sequence[str | Path | int],
     *,
     expect: int = 0,
     env: dict[str, str] | None = None,
 ) -> dict[str, Any]:
-    """Run ``command``; its wall time (s) and peak memory (KiB, ``ru_maxrss``).
+    """Run ``command``; its wall time (s) and its own peak memory (KiB, ``ru_maxrss``).
 
     Raises:
         RuntimeError: The command's exit status is not ``expect``.
     """
-    began = time.perf_counter()
-    # stderr to a file, not a pipe: os.wait4 reads nothing while it waits, and a command
-    # that wrote more than a pipe's buffer would block forever.
-    with tempfile.TemporaryFile() as log:
+    # stderr to a file, not a pipe: a command that wrote more than a pipe's buffer
+    # while nobody reads it would block forever.
+    with tempfile.TemporaryDirectory() as folder:
+        figures, log = Path(folder) / "figures.json", Path(folder) / "stderr"
         args = [str(a) for a in command]
+        launcher = [sys.executable, "-c", _LAUNCHER, str(figures), *args]
         environment = {**os.environ, **(env or {})}
-        with subprocess.Popen(  # noqa: S603 - our own command lines
-            args, stdout=subprocess.DEVNULL, stderr=log, env=environment
-        ) as process:
-            _, status, usage = os.wait4(process.pid, 0)
-            process.returncode = os.waitstatus_to_exitcode(status)
-        log.seek(0)
-        stderr = log.read().decode(errors="replace")
-    if process.returncode != expect:
-        msg = f"{' '.join(args)} exited {process.returncode}, not {expect}: {stderr}"
-        raise RuntimeError(msg)
-    return {"seconds": time.perf_counter() - began, "peak_kib": usage.ru_maxrss}
+        with log.open("wb") as stderr:
+            done = subprocess.run(  # noqa: S603 - our own command lines
+                launcher, stdout=subprocess.DEVNULL, stderr=stderr, env=environment, check=False
+            )
+        if done.returncode != expect:
+            reason = log.read_text(errors="replace")
+            msg = f"{' '.join(args)} exited {done.returncode}, not {expect}: {reason}"
+            raise RuntimeError(msg)
+        measured: dict[str, Any] = json.loads(figures.read_text())
+    return measured
 
 
 def ttm_run(*args: str | Path | int) -> dict[str, Any]:
