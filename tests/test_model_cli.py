@@ -399,16 +399,24 @@ def test_infer_by_the_apkm_method_never_reads_the_samples_file(
     sidecar.unlink()
     ok(cli("infer", apkm, "-o", constraints))
     assert constraints.read_bytes() == expected
-    # The baseline and the report's GMM pictures do need it, and name it.
+    # The baseline needs it, and names it; the report notes it and leaves the GMMs out,
+    # as it does for a missing APKM.
     out = tmp_path / "out" / "constraints.json"
     line = fails_cleanly(cli, out, "infer", apkm, "--method", "symbolic")
-    assert line == (
-        f"error: {sidecar}: no such file (the keypoint differences of apkm.json); "
+    reason = (
+        f"{sidecar}: no such file (the keypoint differences of apkm.json); "
         "refit it (ttm-pipe fit KEYPOINTS -o APKM)"
     )
+    assert line == f"error: {reason}"
     report = tmp_path / "report"
-    assert error_line(cli("report", constraints, "-o", report)) == line
-    assert not report.exists()
+    done = cli("report", constraints, "-o", report)
+    assert done.exit_code == 0, done.output
+    assert f"report: note: the APKM's samples cannot be read ({reason}); GMMs left out" in (
+        done.stderr.splitlines()
+    )
+    pictures = {p.name for p in report.iterdir()}
+    assert "timeline.png" in pictures
+    assert not [name for name in pictures if name.startswith("gmm_")]
 
 
 def test_a_samples_file_changed_since_the_fit_is_refused_by_its_sha256(

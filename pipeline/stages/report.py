@@ -95,6 +95,7 @@ class _Inputs:
     rows: list[tuple[str, str, str]] = field(default_factory=list)  # kind, path, sha256
     apkm: APKM | None = None
     keypoints: pd.DataFrame | None = None
+    gmms: bool = True  # the APKM's samples file can be read: its GMMs can be drawn
 
     def follow(self, referrer: Path, ref: Mapping[str, Any], kind: str, lost: str) -> Path | None:
         """Locate the input ``ref`` of ``referrer``; note a missing (``lost``) or changed one."""
@@ -131,6 +132,15 @@ def _load_inputs(path: Path) -> _Inputs:
     except InputError as err:
         found.notes.append(f"the APKM cannot be read ({err}); GMMs and timelines left out")
         return found
+    # The GMM pictures draw the samples; the samples file is read (and checked) whole on
+    # first access, so a missing or changed one is found here, and noted, as the APKM is.
+    first = next(iter(found.apkm.pairs.values()), None)
+    try:
+        if first is not None:
+            first.samples["ss"]  # the access reads the file
+    except InputError as err:
+        found.gmms = False
+        found.notes.append(f"the APKM's samples cannot be read ({err}); GMMs left out")
     keypoints_path = found.follow(apkm_path, keypoints_ref, "keypoint table", "no timelines")
     if keypoints_path is None:
         return found
@@ -442,7 +452,8 @@ def report(
     planned = _plan(model)
     # The graph puts each action in the lane of the hand the plan gives it.
     hands = {a.action: a.hand for a in planned.actions} if isinstance(planned, Plan) else None
-    pictures = _pictures(model, found.apkm, found.keypoints, chosen, demos, hands)
+    drawn = found.apkm if found.gmms else None
+    pictures = _pictures(model, drawn, found.keypoints, chosen, demos, hands)
     if isinstance(planned, Plan):
         caption = "The plan of all actions, one row per hand"
         pictures.append(("plan.png", caption, png_bytes(plan_timeline(planned))))
