@@ -310,7 +310,7 @@ def test_ctrl_c_stops_the_command_with_whole_parts_and_a_hint(
         stdout, stderr = process.communicate(timeout=120)
     finally:
         process.kill()
-    assert (process.returncode, stdout) == (130, "")
+    assert (process.returncode, stdout) == (130, ""), stderr[-4000:]
     assert stderr == (
         f"evaluate: interrupted; the finished scenarios are kept in {out}: "
         "run the same command again to go on\n"
