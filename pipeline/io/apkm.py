@@ -13,7 +13,7 @@ on the first access to any pair's samples, so a reader that never asks never ope
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from functools import cache
 from pathlib import Path
 from typing import Any, Final
@@ -33,7 +33,14 @@ from pipeline.io.jsonartefact import json_artefact_text, plain, read_json_artefa
 from pipeline.io.tables import read_tagged_table
 from pipeline.limits import MAX_MODEL_SECONDS, MAX_SAMPLES_FILE_BYTES
 from pipeline.model.allen import KEYPOINTS, Keypoints
-from pipeline.model.apkm import APKM, NS_DECIMALS, DurationStats, PairModel, Support
+from pipeline.model.apkm import (
+    APKM,
+    NS_DECIMALS,
+    DurationStats,
+    KeypointSets,
+    PairModel,
+    Support,
+)
 from pipeline.model.mixture import Mixture
 
 __all__ = [
@@ -394,7 +401,7 @@ def _codes(column: pa.ChunkedArray[Any], index: Mapping[str, int]) -> NDArray[np
     return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
 
 
-class _StoredSamples(Mapping[Keypoints, NDArray[np.float64]]):
+class _StoredSamples(KeypointSets):
     """One pair's samples in its samples file, read (all pairs at once) on first access."""
 
     __slots__ = ("_file", "_pair")
@@ -413,18 +420,6 @@ class _StoredSamples(Mapping[Keypoints, NDArray[np.float64]]):
         if key not in KEYPOINTS:
             raise KeyError(key)
         return self._file.samples(self._pair)[key]
-
-    def __contains__(self, key: object) -> bool:
-        """Whether ``key`` is one of the four keypoints (without reading the file)."""
-        return key in KEYPOINTS
-
-    def __iter__(self) -> Iterator[Keypoints]:
-        """The four keypoints."""
-        return iter(KEYPOINTS)
-
-    def __len__(self) -> int:
-        """Four."""
-        return len(KEYPOINTS)
 
     def __repr__(self) -> str:
         """Which pair of which file, without reading it."""

@@ -63,24 +63,12 @@ def atomic_output(dest: Path) -> Iterator[Path]:
         OutputError: The destination's folder cannot be created or written.
     """
     check_destination(dest)
-    try:
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        fd, name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
-    except OSError as err:
-        raise OutputError(dest, _reason(err, dest)) from err
-    os.close(fd)
-    tmp = Path(name)
-    # mkstemp makes the file private (0600); an artefact is an ordinary file.
-    tmp.chmod(0o644)
-    try:
-        yield tmp
-        tmp.replace(dest)
-    except OSError as err:
-        tmp.unlink(missing_ok=True)
-        raise OutputError(dest, _reason(err, dest)) from err
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with _temporary(dest) as tmp:
+        try:
+            yield tmp
+            tmp.replace(dest)
+        except OSError as err:
+            raise OutputError(dest, _reason(err, dest)) from err
 
 
 @contextlib.contextmanager

@@ -35,6 +35,7 @@ _PAIRS_PER_BATCH = 64  # pairs per fitter call: large enough to batch, small for
 __all__ = [
     "APKM",
     "DurationStats",
+    "KeypointSets",
     "Mapper",
     "MirroredSamples",
     "PairModel",
@@ -173,7 +174,33 @@ class PairModel:
         )
 
 
-class MirroredSamples(Mapping[Keypoints, NDArray[np.float64]]):
+class KeypointSets(Mapping[Keypoints, NDArray[np.float64]]):
+    """A pair's four sample sets, each found only when asked for (``__getitem__``).
+
+    The base of the lazy mappings: the keys are always the four keypoints, so that
+    iterating, counting or testing a key never reads a set.
+    """
+
+    __slots__ = ()
+
+    def __getitem__(self, key: Keypoints) -> NDArray[np.float64]:
+        """The set of ``key``."""
+        raise NotImplementedError
+
+    def __contains__(self, key: object) -> bool:
+        """Whether ``key`` is one of the four keypoints (without reading a set)."""
+        return key in KEYPOINTS
+
+    def __iter__(self) -> Iterator[Keypoints]:
+        """The four keypoints."""
+        return iter(KEYPOINTS)
+
+    def __len__(self) -> int:
+        """Four."""
+        return len(KEYPOINTS)
+
+
+class MirroredSamples(KeypointSets):
     """The samples of (a2, a1), read off those of (a1, a2) key by key, when asked."""
 
     __slots__ = ("_samples",)
@@ -187,18 +214,6 @@ class MirroredSamples(Mapping[Keypoints, NDArray[np.float64]]):
         if key not in KEYPOINTS:
             raise KeyError(key)
         return -self._samples[mirror(key)]
-
-    def __contains__(self, key: object) -> bool:
-        """Whether ``key`` is one of the four keypoints (without reading a set)."""
-        return key in KEYPOINTS
-
-    def __iter__(self) -> Iterator[Keypoints]:
-        """The four keypoints."""
-        return iter(KEYPOINTS)
-
-    def __len__(self) -> int:
-        """Four."""
-        return len(KEYPOINTS)
 
 
 def _negated(m: Mixture) -> Mixture:
