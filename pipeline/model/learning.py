@@ -44,7 +44,7 @@ from pipeline.model.inference import (
     assign_sttcs,
     find_subtasks,
     frequencies,
-    relation_counts,
+    relation_counts_of,
 )
 from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig
 from pipeline.model.scoring import Score, closure_of, score
@@ -64,6 +64,7 @@ __all__ = [
 METHODS: Final[tuple[Method, ...]] = ("apkm", "symbolic")
 
 Pair = tuple[str, str]
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True)
@@ -222,6 +223,7 @@ class Learner:
         self._mixtures: dict[Pair, list[Mixture]] = {}
         self._fits: dict[Pair, list[SweepFits | None]] = {}
         self._counts: dict[Pair, NDArray[np.int64]] = {}  # crisp relations, per pair
+        self._support: dict[Pair, tuple[FloatArray, FloatArray]] = {}  # (4,) least, greatest
         self._degrees: dict[Method, dict[Pair, dict[Relation, float]]] = {
             m: {} for m in self.config.methods
         }
@@ -234,24 +236,31 @@ class Learner:
         for pair in grown:
             self._blocks.setdefault(pair, []).append(block[pair])
         samples = {pair: self._samples(pair) for pair in grown}
-        if "apkm" in self.config.methods and grown:
+        if "apkm" in self._degrees and grown:
             self._fit(grown, samples)
-        models = [
-            PairModel.of(*p, samples[p], self.mixtures(*p) if p in self._mixtures else {})
-            for p in grown
-        ]
-        if "apkm" in self._degrees:
+            models = [self._model(p, samples[p], block[p]) for p in grown]
             rows = allen_degrees_of(models, self.config.epsilon, self.config.resolution)
             for pair, row in zip(grown, rows.tolist(), strict=True):
                 self._degrees["apkm"][pair] = dict(zip(RELATIONS, row, strict=True))
-        if "symbolic" in self._degrees:
-            for pair in grown:
-                new_rows = dict(zip(KEYPOINTS, block[pair], strict=True))
-                counts = relation_counts(new_rows, self.config.epsilon)
-                if pair in self._counts:
-                    counts += self._counts[pair]
+        if "symbolic" in self._degrees and grown:
+            added = relation_counts_of([block[p] for p in grown], self.config.epsilon)
+            for pair, new_counts in zip(grown, added, strict=True):
+                counts = new_counts + self._counts[pair] if pair in self._counts else new_counts
                 self._counts[pair] = counts
                 self._degrees["symbolic"][pair] = frequencies(counts)
+
+    def _model(
+        self, pair: Pair, samples: Mapping[Keypoints, NDArray[np.float64]], added: FloatArray
+    ) -> PairModel:
+        """The pair's model now; its support grows by the range of the ``added`` rows."""
+        low, high = added.min(axis=1), added.max(axis=1)
+        if pair in self._support:
+            before = self._support[pair]
+            low, high = np.minimum(low, before[0]), np.maximum(high, before[1])
+        self._support[pair] = (low, high)
+        support = dict(zip(KEYPOINTS, zip(low.tolist(), high.tolist(), strict=True), strict=True))
+        n = len(samples["ss"])
+        return PairModel(*pair, samples, self.mixtures(*pair), n, support)
 
     def _samples(self, pair: Pair) -> dict[Keypoints, NDArray[np.float64]]:
         blocks = self._blocks[pair]

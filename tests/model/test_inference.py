@@ -36,6 +36,8 @@ from pipeline.model.inference import (
     infer_constraints,
     pair_degrees,
     path_consistent,
+    relation_counts,
+    relation_counts_of,
     symbolic_degrees,
 )
 from pipeline.model.mixture import Mixture
@@ -245,6 +247,22 @@ def test_symbolic_degrees_classify_each_row_as_classify_does(
         assert set(got.values()) == {0.0}
     else:
         assert got[expected] == 1.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.lists(st.tuples(ends, ends, ends, ends), max_size=6), max_size=5))
+def test_counts_of_many_blocks_are_each_blocks_own_counts(
+    blocks: list[list[tuple[float, float, float, float]]],
+) -> None:
+    # Rows in frames of 0.05 s around the margin 0.1 s, some matching no relation.
+    arrays = [np.array(rows, dtype=np.float64).reshape(-1, 4).T - 0.3 for rows in blocks]
+    got = relation_counts_of(arrays, 0.1)
+    assert got.shape == (len(arrays), len(RELATIONS))
+    for block, row in zip(arrays, got, strict=True):
+        expected = relation_counts(dict(zip(KEYPOINTS, block, strict=True)), 0.1)
+        assert row.tolist() == expected.tolist()
+    with pytest.raises(ValueError, match="eps"):
+        relation_counts_of(arrays, -1.0)
 
 
 # --- STTC assignment -------------------------------------------------------------------
