@@ -55,6 +55,7 @@ __all__ = [
     "DEFAULT_TAU",
     "KEYPOINT_NAMES",
     "SEPARATING",
+    "GreedyAssigner",
     "assign_sttcs",
     "find_ssttcs",
     "find_subtasks",
@@ -229,16 +230,20 @@ class _Network:
             journal.append((cell, self.masks[cell], self.support[cell]))
             self.masks[cell], self.support[cell] = value, support
 
-    def _undo(self, journal: list[Any]) -> None:
+    def undo(self, journal: list[Any]) -> None:
+        """Put back the cells ``journal`` records, latest first."""
         for cell, m, support in reversed(journal):
             self.masks[cell], self.support[cell] = m, support
 
-    def constrain(self, x: str, y: str, m: int, tag: int) -> frozenset[int] | None:
+    def constrain(
+        self, x: str, y: str, m: int, tag: int, journal: list[Any] | None = None
+    ) -> frozenset[int] | None:
         """Intersect (x, y) with mask ``m`` and propagate (PC-2 from that edge alone).
 
         Incremental: the network is path-consistent before, so only triangles through a
         narrowed edge can narrow further. Returns ``None`` if the network stays
-        path-consistent; else the tags that emptied an edge, and the network is left as
+        path-consistent, the cells it changed appended to ``journal`` (for
+        :meth:`undo`); else the tags that emptied an edge, and the network is left as
         it was before the call.
         """
         n, masks, support = len(self.nodes), self.masks, self.support
@@ -248,11 +253,13 @@ class _Network:
             return support[i * n + j] | {tag}
         if new == masks[i * n + j]:
             return None
-        journal: list[Any] = []
-        self._set(i, j, new, support[i * n + j] | {tag}, journal)
-        emptied = self._propagate(i, j, journal)
+        changed: list[Any] = []
+        self._set(i, j, new, support[i * n + j] | {tag}, changed)
+        emptied = self._propagate(i, j, changed)
         if emptied is not None:
-            self._undo(journal)
+            self.undo(changed)
+        elif journal is not None:
+            journal.extend(changed)
         return emptied
 
     def _propagate(self, i: int, j: int, journal: list[Any]) -> frozenset[int] | None:
@@ -367,24 +374,86 @@ def assign_sttcs(
     Raises:
         ValueError: ``tau`` or a degree is outside [0, 1], or a pair is repeated.
     """
-    _check_fraction("tau", tau)
-    network = _Network(a for pd in degrees for a in (pd.a1, pd.a2))
-    chosen: list[STTC] = []
-    dropped: list[Dropped] = []
-    for candidate in _candidates(degrees, tau):
-        tag = len(chosen)  # the tag it gets if kept; the chosen ones have 0 .. tag - 1
-        conflict = network.constrain(candidate.a1, candidate.a2, mask([candidate.relation]), tag)
-        if conflict is None:
-            chosen.append(candidate)
-            continue
-        culprits = tuple(chosen[i] for i in sorted(conflict - {tag}))
-        if not culprits:
-            # Not reached: one atomic edge cannot empty an otherwise universal network.
-            # Kept so that a Dropped always names what it conflicts with.
-            actions = {candidate.a1, candidate.a2}
-            culprits = tuple(c for c in chosen if actions & {c.a1, c.a2}) or tuple(chosen)
-        dropped.append(Dropped(candidate, culprits))
-    return tuple(chosen), tuple(dropped)
+    return GreedyAssigner().assign(degrees, tau)
+
+
+# How the greedy assignment treated one candidate: kept (its journal of changed cells),
+# or dropped (the positions, among the candidates, of the chosen ones it conflicts with).
+_Kept = list[Any]
+_Conflict = tuple[int, ...]
+
+
+class GreedyAssigner:
+    """:func:`assign_sttcs` for a series of calls whose candidates change little.
+
+    The greedy choice among the first j candidates depends only on those j (their
+    pairs and relations, in order), not on their degrees. A learner calls it after every
+    demonstration, and the candidates of one step mostly repeat the last step's: half
+    of them, in the motor benchmark's learning scenarios, lead the list in the same
+    order. So the assigner keeps its network and, per candidate, what it changed; a
+    call undoes the candidates past the part it shares with the last call's and goes on
+    from there. The result is exactly that of a fresh :func:`assign_sttcs`.
+    """
+
+    def __init__(self) -> None:
+        """Start with no candidate taken."""
+        self._network: _Network | None = None
+        self._keys: list[tuple[str, str, Relation]] = []
+        self._outcomes: list[_Kept | _Conflict] = []
+
+    def assign(
+        self, degrees: Sequence[PairDegrees], tau: float = DEFAULT_TAU
+    ) -> tuple[tuple[STTC, ...], tuple[Dropped, ...]]:
+        """The STTCs :func:`assign_sttcs` chooses for ``degrees``, and the dropped ones.
+
+        Raises:
+            ValueError: ``tau`` or a degree is outside [0, 1], or a pair is repeated.
+        """
+        _check_fraction("tau", tau)
+        candidates = _candidates(degrees, tau)
+        nodes = tuple(sorted({a for pd in degrees for a in (pd.a1, pd.a2)}))
+        network = self._network
+        if network is None or network.nodes != nodes:
+            network = self._network = _Network(nodes)
+            self._keys, self._outcomes = [], []
+        keys = [(c.a1, c.a2, c.relation) for c in candidates]
+        shared = 0
+        for old, new in zip(self._keys, keys, strict=False):
+            if old != new:
+                break
+            shared += 1
+        for outcome in reversed(self._outcomes[shared:]):
+            if isinstance(outcome, list):
+                network.undo(outcome)
+        del self._keys[shared:], self._outcomes[shared:]
+        chosen = [i for i, o in enumerate(self._outcomes) if isinstance(o, list)]
+        for position in range(shared, len(candidates)):
+            candidate = candidates[position]
+            journal: _Kept = []
+            tag = len(chosen)  # the tag it gets if kept; the chosen ones have 0 .. tag - 1
+            conflict = network.constrain(
+                candidate.a1, candidate.a2, mask([candidate.relation]), tag, journal
+            )
+            self._keys.append(keys[position])
+            if conflict is None:
+                self._outcomes.append(journal)
+                chosen.append(position)
+                continue
+            culprits = tuple(chosen[i] for i in sorted(conflict - {tag}))
+            if not culprits:
+                # Not reached: one atomic edge cannot empty an otherwise universal
+                # network. Kept so that a Dropped always names what it conflicts with.
+                actions = {candidate.a1, candidate.a2}
+                culprits = tuple(
+                    c for c in chosen if actions & {candidates[c].a1, candidates[c].a2}
+                ) or tuple(chosen)
+            self._outcomes.append(culprits)
+        dropped = [
+            Dropped(candidates[i], tuple(candidates[c] for c in o))
+            for i, o in enumerate(self._outcomes)
+            if isinstance(o, tuple)
+        ]
+        return tuple(candidates[i] for i in chosen), tuple(dropped)
 
 
 def find_subtasks(

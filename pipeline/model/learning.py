@@ -41,7 +41,7 @@ from pipeline.model.constraints import Method, PairDegrees, TaskConstraints
 from pipeline.model.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
 from pipeline.model.inference import (
     DEFAULT_TAU,
-    assign_sttcs,
+    GreedyAssigner,
     find_subtasks,
     frequencies,
     relation_counts_of,
@@ -227,6 +227,8 @@ class Learner:
         self._degrees: dict[Method, dict[Pair, dict[Relation, float]]] = {
             m: {} for m in self.config.methods
         }
+        # Each step's candidates mostly repeat the last step's (GreedyAssigner).
+        self._assigners = {m: GreedyAssigner() for m in self.config.methods}
 
     def add(self, index: int) -> None:
         """Learn from demonstration ``index`` of the prepared dataset as well."""
@@ -301,7 +303,7 @@ class Learner:
     def constraints(self, method: Method) -> TaskConstraints:
         """The STTCs, subtasks and precedences ``method`` infers now (no SSTTCs)."""
         degrees = tuple(PairDegrees(*p, d) for p, d in sorted(self._degrees[method].items()))
-        sttcs, dropped = assign_sttcs(degrees, self.config.tau)
+        sttcs, dropped = self._assigners[method].assign(degrees, self.config.tau)
         partition = find_subtasks(sorted(self.actions), sttcs, degrees, self.config.tau)
         parameters = {"epsilon": self.config.epsilon, "tau": self.config.tau, "method": method}
         return TaskConstraints(

@@ -30,6 +30,7 @@ from pipeline.model.apkm import APKM, DurationStats, PairModel, fit_apkm
 from pipeline.model.constraints import STTC, PairDegrees
 from pipeline.model.inference import (
     DEFAULT_TAU,
+    GreedyAssigner,
     assign_sttcs,
     find_ssttcs,
     find_subtasks,
@@ -356,6 +357,36 @@ def test_assignment_is_consistent_and_every_dropped_candidate_conflicts(
         assert d.conflicts_with
         assert set(d.conflicts_with) <= set(before_it)
         assert not naive_pc(actions, [*d.conflicts_with, d.candidate])
+
+
+@st.composite
+def degree_series(draw: st.DrawFn) -> list[list[PairDegrees]]:
+    """Degrees after each step of a learner: each step rescales some of the last ones
+    (so that the candidates keep a prefix, or reorder), now and then another graph."""
+    _, degrees = draw(degree_graphs())
+    series = [degrees]
+    for _ in range(draw(st.integers(1, 5))):
+        if draw(st.integers(0, 4)) == 0:
+            series.append(draw(degree_graphs())[1])
+            continue
+        factor = st.sampled_from([1.0, 1.0, 1.0, 0.95, 0.5])
+        series.append(
+            [
+                PairDegrees(p.a1, p.a2, {r: d * draw(factor) for r, d in p.degrees.items()})
+                for p in series[-1]
+            ]
+        )
+    return series
+
+
+@settings(max_examples=80, deadline=None)
+@given(degree_series(), st.sampled_from([0.0, 0.3, DEFAULT_TAU]))
+def test_an_assigner_called_step_after_step_chooses_as_a_fresh_assignment(
+    series: list[list[PairDegrees]], tau: float
+) -> None:
+    assigner = GreedyAssigner()
+    for degrees in series:
+        assert assigner.assign(degrees, tau) == assign_sttcs(degrees, tau)
 
 
 @settings(max_examples=40, deadline=None)
