@@ -660,10 +660,9 @@ def _fit_group_warm(
     E-step: ln L(grown) = ln L(earlier) + ln L(added).
     """
     max_k = int(min(config.max_components, group.distinct[-1]))
-    weights, means, variances, bics = (
-        np.stack([getattr(f, name) for f in previous])
-        for name in ("weights", "means", "variances", "bic")
-    )
+    earlier = _gathered(previous)
+    weights, means, variances = earlier.weights, earlier.means, earlier.variances
+    bics = earlier.bic
     means -= group.shift[:, None, None]
     hopeful = bics <= bics.min(axis=1, keepdims=True) + _HOPELESS
     # The earlier log-likelihood of each N, back from its BIC, and the added samples
@@ -718,26 +717,83 @@ def _fit_group_warm(
 
 
 @dataclass(frozen=True, slots=True)
+class _FitTable:
+    """Every N's fit of each set of one group, as :func:`_results` found them.
+
+    Attributes:
+        weights, means, variances: (S, K, K) for K = ``max_components``: [s, N - 1]
+            holds set s's N components' parameters in its first N columns (means in
+            seconds, variances in s^2).
+        bic: (S, K) the BIC of each N, +inf beyond the N tried.
+    """
+
+    weights: FloatArray
+    means: FloatArray
+    variances: FloatArray
+    bic: FloatArray
+
+
+@dataclass(frozen=True, slots=True)
 class SweepFits:
     """Every N's fit of one sample set: where the next fit of a grown set may start.
+
+    A set's fits are a row of its group's table, so that the next step gathers a
+    group's starts with one fancy index per earlier table instead of stacking the
+    arrays of every set.
 
     Attributes:
         n: Number of samples fitted.
         cold_n: Number of samples at the last fit from cold starts.
         tried: The largest N fitted.
-        weights, means, variances: (K, K) for K = ``max_components``: row N - 1 holds
-            the N components' parameters in its first N columns (means in seconds,
-            variances in s^2), for N = 1 .. ``tried``.
-        bic: (K,) the BIC of each N, +inf beyond ``tried``.
+        table: The fits of the group the set was fitted in.
+        row: The set's row of ``table``.
     """
 
     n: int
     cold_n: int
     tried: int
-    weights: FloatArray
-    means: FloatArray
-    variances: FloatArray
-    bic: FloatArray
+    table: _FitTable
+    row: int
+
+    @property
+    def weights(self) -> FloatArray:
+        """(K, K): row N - 1 holds the N components' weights in its first N columns."""
+        row: FloatArray = self.table.weights[self.row]
+        return row
+
+    @property
+    def means(self) -> FloatArray:
+        """(K, K) as :attr:`weights`, the means (s)."""
+        row: FloatArray = self.table.means[self.row]
+        return row
+
+    @property
+    def variances(self) -> FloatArray:
+        """(K, K) as :attr:`weights`, the variances (s^2)."""
+        row: FloatArray = self.table.variances[self.row]
+        return row
+
+    @property
+    def bic(self) -> FloatArray:
+        """(K,) the BIC of each N, +inf beyond :attr:`tried`."""
+        row: FloatArray = self.table.bic[self.row]
+        return row
+
+
+def _gathered(fits: Sequence[SweepFits]) -> _FitTable:
+    """The tables' rows of ``fits``, in order: one fancy index per table they come from."""
+    parts: dict[int, tuple[_FitTable, list[int], list[int]]] = {}
+    for position, f in enumerate(fits):
+        _, positions, rows = parts.setdefault(id(f.table), (f.table, [], []))
+        positions.append(position)
+        rows.append(f.row)
+    names = ("weights", "means", "variances", "bic")
+    first = fits[0].table
+    out = {name: np.empty((len(fits), *getattr(first, name).shape[1:])) for name in names}
+    for table, positions, rows in parts.values():
+        for name in names:
+            out[name][positions] = getattr(table, name)[rows]
+    return _FitTable(**out)
 
 
 def _results(
@@ -771,27 +827,16 @@ def _results(
     sizes = group.n.astype(int).tolist()
     bics = scores.tolist()
     chosen_converged = converged[every, picks].tolist()
+    fit_table = _FitTable(tables[0], tables[1], tables[2], scores)
+    # Row views made by list() in one call each: indexing per row cost a third here.
+    rows = zip(list(weights), list(means), list(stds), strict=True)
     found = []
-    for row in range(s_count):
+    for row, (w, m, sd) in enumerate(rows):
         k = ks[row]
         mixture = Mixture(
-            weights[row, :k],
-            means[row, :k],
-            stds[row, :k],
-            sizes[row],
-            tuple(bics[row][: tried[row]]),
-            chosen_converged[row],
+            w[:k], m[:k], sd[:k], sizes[row], tuple(bics[row][: tried[row]]), chosen_converged[row]
         )
-        fits = SweepFits(
-            sizes[row],
-            cold_n[row],
-            tried[row],
-            tables[0, row],
-            tables[1, row],
-            tables[2, row],
-            scores[row],
-        )
-        found.append((mixture, fits))
+        found.append((mixture, SweepFits(sizes[row], cold_n[row], tried[row], fit_table, row)))
     return found
 
 
