@@ -126,7 +126,6 @@ class _Group:
         n: (S,) number of samples.
         shift: (S,) the mean subtracted (s).
         prefix: (S, L + 1) each, prefix sums of counts, counts x and counts x**2 from 0.
-        powers: (S, 3, L) x**2, x and 1.
     """
 
     index: IntArray
@@ -136,7 +135,6 @@ class _Group:
     n: FloatArray
     shift: FloatArray
     prefix: tuple[FloatArray, FloatArray, FloatArray]
-    powers: FloatArray
 
     @classmethod
     def of(cls, index: IntArray, values: FloatArray, counts: FloatArray) -> _Group:
@@ -151,8 +149,15 @@ class _Group:
             np.pad(np.cumsum(counts * x * x, axis=1), pad),
         )
         distinct = np.count_nonzero(counts, axis=1).astype(np.intp)
-        powers = np.stack([x * x, x, np.ones_like(x)], axis=1)
-        return cls(index, x, counts, distinct, n, shift, prefix, powers)
+        return cls(index, x, counts, distinct, n, shift, prefix)
+
+    def powers(self, rows: IntArray) -> FloatArray:
+        """(R, 3, L) x**2, x and 1 of the sets ``rows``: what numpy's E-step multiplies.
+
+        Made per batch, not kept: the compiled EM never needs them.
+        """
+        x = self.values[rows]
+        return np.stack([x * x, x, np.ones_like(x)], axis=1)
 
     def rows(self, which: IntArray | BoolArray) -> _Group:
         """The sets ``which`` selects."""
@@ -165,7 +170,6 @@ class _Group:
             self.n[which],
             self.shift[which],
             (p0[which], p1[which], p2[which]),
-            self.powers[which],
         )
 
 
@@ -579,7 +583,7 @@ def _batched_em(  # noqa: PLR0913, PLR0917 - a batch's arrays, and how to run EM
         batch = slice(*np.searchsorted(owner, [lo, lo + per_batch]))
         r = rows[batch]
         part = (start[0][batch], start[1][batch], start[2][batch])
-        fits.append(_em(group.powers[r], group.counts[r], part, owner[batch], config))
+        fits.append(_em(group.powers(r), group.counts[r], part, owner[batch], config))
     weights, means, variances = (np.concatenate([f[0][i] for f in fits]) for i in range(3))
     log_l = np.concatenate([f[1] for f in fits])
     converged = np.concatenate([f[2] for f in fits])
