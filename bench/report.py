@@ -323,7 +323,15 @@ def _g(figures: Figures) -> list[str]:
             f"{_s(g['batched_s'])} (median of {len(g['batched_runs_s'])}), --fitter sklearn "
             f"{_s(g['sklearn_s'])}: {_x(g['ratio'])}"
         ),
+        *([_floor(g)] if "floor_s" in g else []),
     ]
+
+
+def _floor(g: Figures) -> str:
+    return (
+        f"    floor: a process that imports typer, numpy and pyarrow and reads the table "
+        f"takes {_s(g['floor_s'])}, so no fit here could beat {_x(g['ceiling_ratio'])}"
+    )
 
 
 def _h(figures: Figures) -> list[str]:
@@ -365,6 +373,8 @@ def _targets(figures: Figures) -> list[str]:
          startup <= STARTUP_X),
         ("fit, whole process, vs the scikit-learn loop", _x(g["ratio"]), f">= {FIT_X:g}x",
          g["ratio"] >= FIT_X),
+        *([("  the most any fit could reach (floor of (g))", _x(g["ceiling_ratio"]),
+            f">= {FIT_X:g}x", g["ceiling_ratio"] >= FIT_X)] if "ceiling_ratio" in g else []),
         (f"evaluate, {h['scenarios']} x {h['demos']}, -j {h['jobs']}", _s(h["seconds"]),
          f"<= {EVALUATION_S:g} s", h["seconds"] <= EVALUATION_S),
         ("  its tables against --cold", "same" if tables else "DIFFERENT",

@@ -189,15 +189,28 @@ def first_demos(source: Path, demos: int, path: Path) -> int:
     return len(set(subset.column("action").to_pylist()))
 
 
+# What any Python command that reads the table pays before fitting anything: the
+# interpreter, typer, numpy and pyarrow imported, the table read. The scikit-learn
+# loop's time over this is the ratio no fitter, however fast, could beat here.
+FLOOR_READ: Final = """
+import sys
+import typer, numpy, pyarrow.parquet as pq
+pq.read_table(sys.argv[1])
+"""
+
+
 def bench_fit_whole(quick: bool) -> dict[str, Any]:
-    """(g): ``ttm-pipe fit`` batched and ``--fitter sklearn``, whole process, one core."""
+    """(g): ``ttm-pipe fit`` batched and ``--fitter sklearn``, whole process, one core.
+
+    Also the floor (:data:`FLOOR_READ`), taking turns with the batched fit.
+    """
     table = FOLDER / "fit" / "keypoints.parquet"
     actions = first_demos(MOTOR_TABLE, FIT_DEMOS, table)
     fit: list[str | Path | int] = [*ttm(), "fit", table, "--jobs", 1, "-o"]
-    batched = [
-        run([*fit, FOLDER / "fit" / "batched.json"], env=ONE_THREAD)["seconds"]
-        for _ in range(1 if quick else 3)
-    ]
+    batched, floor = [], []
+    for _ in range(1 if quick else 3):
+        batched.append(run([*fit, FOLDER / "fit" / "batched.json"], env=ONE_THREAD)["seconds"])
+        floor.append(run([sys.executable, "-c", FLOOR_READ, table], env=ONE_THREAD)["seconds"])
     sklearn = run([*fit, FOLDER / "fit" / "sklearn.json", "--fitter", "sklearn"], env=ONE_THREAD)
     ours = statistics.median(batched)
     return {
@@ -207,6 +220,8 @@ def bench_fit_whole(quick: bool) -> dict[str, Any]:
         "batched_runs_s": batched,
         "sklearn_s": sklearn["seconds"],
         "ratio": sklearn["seconds"] / ours,
+        "floor_s": statistics.median(floor),
+        "ceiling_ratio": sklearn["seconds"] / statistics.median(floor),
     }
 
 
