@@ -31,9 +31,10 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeline.defaults import DEFAULT_TAU
+from pipeline.defaults import DEFAULT_TAU, METHODS
 from pipeline.model.allen import (
     ALL,
+    KEYPOINT_NAMES,
     KEYPOINTS,
     RELATIONS,
     Keypoints,
@@ -53,7 +54,6 @@ from pipeline.model.subtasks import SEPARATING, Partition, find_partition, non_s
 
 __all__ = [
     "DEFAULT_TAU",
-    "KEYPOINT_NAMES",
     "SEPARATING",
     "GreedyAssigner",
     "assign_sttcs",
@@ -69,14 +69,6 @@ __all__ = [
     "symbolic_degrees",
 ]
 
-
-KEYPOINT_NAMES: Final[dict[Keypoints, str]] = {
-    "ss": "start-start",
-    "se": "start-end",
-    "es": "end-start",
-    "ee": "end-end",
-}
-"""How :class:`~pipeline.model.constraints.SSTTC` names the keypoint differences."""
 
 _POINT_CODE: Final[dict[PointRelation, int]] = {"before": 0, "equals": 1, "after": 2}
 # The four point relations of a row as a base-3 number (ss most significant) -> index
@@ -182,8 +174,8 @@ def pair_degrees(
         ValueError: ``method`` is unknown or ``epsilon`` is negative.
     """
     check_epsilon(epsilon)
-    if method not in _METHODS:
-        msg = f"unknown inference method {method!r}; expected 'apkm' or 'symbolic'"
+    if method not in METHODS:
+        msg = f"unknown inference method {method!r}; expected one of {', '.join(METHODS)}"
         raise ValueError(msg)
     pairs = sorted(apkm.pairs)
     if method == "apkm":
@@ -196,9 +188,6 @@ def pair_degrees(
     return tuple(
         PairDegrees(a1, a2, symbolic_degrees(apkm.pairs[a1, a2], epsilon)) for a1, a2 in pairs
     )
-
-
-_METHODS: Final = ("apkm", "symbolic")
 
 
 _NO_SUPPORT: Final[frozenset[int]] = frozenset()

@@ -28,11 +28,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Final
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.defaults import METHODS
 from pipeline.model import em_kernel
 from pipeline.model.allen import KEYPOINTS, RELATIONS, Keypoints, Relation
 from pipeline.model.apkm import PairModel, keypoint_differences
@@ -61,7 +62,6 @@ __all__ = [
     "scenario_order",
 ]
 
-METHODS: Final[tuple[Method, ...]] = ("apkm", "symbolic")
 
 Pair = tuple[str, str]
 FloatArray = NDArray[np.float64]

@@ -55,10 +55,14 @@ from numpy.typing import NDArray
 from pipeline.defaults import DEFAULT_MARGIN, DEFAULT_TARGET_MIN_STD, OrderKey
 from pipeline.errors import InfeasibleError, SpecError
 from pipeline.model.actions import HANDS, Hand
-from pipeline.model.allen import Keypoints, Relation, classify, point_conditions
+from pipeline.model.allen import (
+    KEYPOINTS_BY_NAME,
+    Relation,
+    classify,
+    point_conditions,
+)
 from pipeline.model.constraints import STTC, TaskConstraints
 from pipeline.model.fuzzy import DEFAULT_EPSILON
-from pipeline.model.inference import KEYPOINT_NAMES
 from pipeline.model.planner import HandOrderSearch
 from pipeline.model.stn import Bound, Target, TemporalNetwork, best_timing
 
@@ -84,7 +88,6 @@ _SEARCH_BUDGET: Final = 100_000  # trial networks of the order search before it 
 _INF: Final = float("inf")
 _NS_DECIMALS: Final = 9
 PLAN_RESOLUTION: Final = 1e-9  # s: a difference of two times rounded to ns is this far off
-_BY_NAME: Final[dict[str, Keypoints]] = {name: k for k, name in KEYPOINT_NAMES.items()}
 
 
 @dataclass(frozen=True, slots=True)
@@ -495,7 +498,7 @@ def _targets(
     chosen = set(selection)
     for s in model.ssttcs:
         if s.a1 in chosen and s.a2 in chosen:
-            key = _BY_NAME[s.keypoints]
+            key = KEYPOINTS_BY_NAME[s.keypoints]
             x, y = index.keypoint(s.a1, key[0]), index.keypoint(s.a2, key[1])
             target = PlanTarget(
                 s.a1, s.a2, s.relation, s.keypoints, s.mean, s.std, weight(s.std), 0.0

@@ -18,16 +18,21 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any, Final, Literal, cast
+from typing import Any, Literal, cast
 
 from pipeline.errors import SpecError
 from pipeline.limits import MAX_FPS, MAX_SPEC_SECONDS
 from pipeline.model.actions import action_id
-from pipeline.model.allen import Keypoints, Relation, necessary_conditions, point_conditions
+from pipeline.model.allen import (
+    KEYPOINTS_BY_NAME,
+    Keypoints,
+    Relation,
+    necessary_conditions,
+    point_conditions,
+)
 from pipeline.model.occurrences import occurrence_name, split_occurrence
 
 __all__ = [
-    "OFFSET_KEYS",
     "ActionSpec",
     "AnnotationNoise",
     "ConstraintSpec",
@@ -39,13 +44,6 @@ __all__ = [
 ]
 
 HandSpec = Literal["left", "right", "both"]
-
-OFFSET_KEYS: Final[dict[str, Keypoints]] = {
-    "start-start": "ss",
-    "start-end": "se",
-    "end-start": "es",
-    "end-end": "ee",
-}
 
 
 @dataclass(frozen=True, slots=True)
@@ -265,7 +263,7 @@ def _constraint(data: Mapping[str, Any], actions: set[str], where: str) -> Const
         relation=data["relation"],
         a2=data["a2"],
         offsets={
-            OFFSET_KEYS[k]: _distribution(v, f"{where}: gap {k!r}")
+            KEYPOINTS_BY_NAME[k]: _distribution(v, f"{where}: gap {k!r}")
             for k, v in data.get("offsets", {}).items()
         },
     )
@@ -282,7 +280,7 @@ def _constraint(data: Mapping[str, Any], actions: set[str], where: str) -> Const
     }  # fmt: skip
     for key, dist in constraint.offsets.items():
         if key not in strict:
-            names = [n for n, k in OFFSET_KEYS.items() if k in strict] or ["none"]
+            names = [n for n, k in KEYPOINTS_BY_NAME.items() if k in strict] or ["none"]
             msg = (
                 f"{where}: constraint {constraint.label!r} has no gap {_offset_name(key)!r}; "
                 f"its gaps are {', '.join(names)}"
@@ -295,7 +293,7 @@ def _constraint(data: Mapping[str, Any], actions: set[str], where: str) -> Const
 
 
 def _offset_name(key: Keypoints) -> str:
-    return next(name for name, k in OFFSET_KEYS.items() if k == key)
+    return next(name for name, k in KEYPOINTS_BY_NAME.items() if k == key)
 
 
 def _actions(data: Mapping[str, Any]) -> tuple[ActionSpec, ...]:

@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from pipeline.defaults import DEFAULT_FOLDS
 from pipeline.model.allen import (
     KEYPOINTS,
+    KEYPOINTS_BY_NAME,
     RELATIONS,
     Keypoints,
     Relation,
@@ -51,7 +52,7 @@ from pipeline.model.allen import (
 )
 from pipeline.model.apkm import APKM, mirror_samples
 from pipeline.model.constraints import SSTTC, TaskConstraints
-from pipeline.model.inference import KEYPOINT_NAMES, relation_counts, select_component
+from pipeline.model.inference import relation_counts, select_component
 from pipeline.model.mixture import Mixture
 
 __all__ = [
@@ -91,8 +92,6 @@ Pair = tuple[str, str]
 Block = Mapping[Pair, NDArray[np.float64]]
 """One demonstration's keypoint differences: (a1, a2), a1 < a2 -> (4, m) in KEYPOINTS
 order, m its observation pairs (:attr:`pipeline.model.learning.Prepared.blocks`)."""
-
-_KEYPOINTS_OF: Final[dict[str, Keypoints]] = {name: k for k, name in KEYPOINT_NAMES.items()}
 
 
 @dataclass(frozen=True, slots=True)
@@ -358,7 +357,7 @@ def check_gaussians(
         samples = _samples(block, s.a1, s.a2)
         if samples is None:
             continue
-        k = _KEYPOINTS_OF[s.keypoints]
+        k = KEYPOINTS_BY_NAME[s.keypoints]
         d = samples[k]
         component = Calibration()
         pair = apkm.pair(s.a1, s.a2) if apkm is not None else None

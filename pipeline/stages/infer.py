@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.defaults import DEFAULT_EPSILON
+from pipeline.defaults import DEFAULT_EPSILON, METHODS
 from pipeline.errors import UsageError
 from pipeline.io.apkm import read_apkm
 from pipeline.io.constraints import write_constraints
@@ -38,7 +38,7 @@ class InferOptions:
         if not 0 <= self.tau <= 1:
             msg = f"--tau must lie in [0, 1], got {self.tau}"
             raise UsageError(msg)
-        if self.method not in ("apkm", "symbolic"):
+        if self.method not in METHODS:
             msg = f"--method must be apkm or symbolic, got {self.method!r}"
             raise UsageError(msg)
 

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline.defaults import METHODS
 from pipeline.errors import UsageError
 from pipeline.io.apkm import read_apkm
 from pipeline.io.atomic import atomic_output
@@ -65,7 +66,7 @@ def sweep(  # noqa: PLR0913 - the grid, the datasets and the methods are all the
     output: Path | str,
     taus: Sequence[float],
     *,
-    methods: Sequence[Method] = ("apkm", "symbolic"),
+    methods: Sequence[Method] = METHODS,
     epsilon: float = 0.1,
 ) -> SweepResult:
     """Score inference at every tau on every dataset; write ``sweep.csv`` and ``sweep.png``.

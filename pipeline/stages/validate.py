@@ -26,6 +26,7 @@ from typing import Any, Final
 import pandas as pd
 
 from pipeline._version import __version__
+from pipeline.defaults import METHODS
 from pipeline.errors import InputError, UsageError
 from pipeline.io.atomic import atomic_output
 from pipeline.io.digest import sha256_of
@@ -127,7 +128,7 @@ class ValidateOptions:
             ),
             (self.seed < 0, f"--seed must be >= 0, got {self.seed}"),
             (
-                self.method not in ("apkm", "symbolic"),
+                self.method not in METHODS,
                 f"--method must be apkm or symbolic, got {self.method!r}",
             ),
             (
