@@ -122,14 +122,14 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
-	$(BIN)/ruff check pipeline tests sample_logs bench fuzz
-	$(BIN)/ruff format --check pipeline tests sample_logs bench fuzz
+	$(BIN)/ruff check pipeline tests sample_logs bench fuzz tools
+	$(BIN)/ruff format --check pipeline tests sample_logs bench fuzz tools
 	$(BIN)/mypy
 	$(BIN)/lint-imports
 
 format: $(STAMP)
-	$(BIN)/ruff format pipeline tests sample_logs bench fuzz
-	$(BIN)/ruff check --fix pipeline tests sample_logs bench fuzz
+	$(BIN)/ruff format pipeline tests sample_logs bench fuzz tools
+	$(BIN)/ruff check --fix pipeline tests sample_logs bench fuzz tools
 
 # Regenerate sample_logs/ with the real writer libraries and `ttm-pipe synth`
 # (deterministic).

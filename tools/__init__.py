@@ -1,0 +1,1 @@
+"""Development tools loaded by the linters (not part of the package)."""
