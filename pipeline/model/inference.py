@@ -23,9 +23,7 @@ what the paper leaves to its earlier work:
 from __future__ import annotations
 
 import dataclasses
-from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
-from functools import lru_cache
 from typing import Any, Final
 
 import numpy as np
@@ -33,15 +31,12 @@ from numpy.typing import NDArray
 
 from pipeline.defaults import DEFAULT_TAU, METHODS
 from pipeline.model.allen import (
-    ALL,
     KEYPOINT_NAMES,
     KEYPOINTS,
     RELATIONS,
     Keypoints,
     PointRelation,
     Relation,
-    compose_masks,
-    converse_mask,
     mask,
     necessary_conditions,
     point_conditions,
@@ -50,6 +45,7 @@ from pipeline.model.apkm import APKM, PairModel
 from pipeline.model.constraints import SSTTC, STTC, Dropped, Method, PairDegrees, TaskConstraints
 from pipeline.model.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
 from pipeline.model.mixture import Mixture
+from pipeline.model.network import Network
 from pipeline.model.subtasks import SEPARATING, Partition, find_partition, non_separating
 
 __all__ = [
@@ -62,7 +58,6 @@ __all__ = [
     "frequencies",
     "infer_constraints",
     "pair_degrees",
-    "path_consistent",
     "relation_counts",
     "relation_counts_of",
     "select_component",
@@ -79,10 +74,6 @@ for _i, _r in enumerate(RELATIONS):
     for _k in KEYPOINTS:
         _code = 3 * _code + _POINT_CODE[point_conditions(_r)[_k]]
     _ROW_RELATION[_code] = _i
-
-# Masks met in propagation repeat a lot; compose_masks walks up to 13 x 13 table cells.
-_compose = lru_cache(maxsize=1 << 16)(compose_masks)
-_converse = lru_cache(maxsize=ALL + 1)(converse_mask)
 
 
 def _check_fraction(name: str, value: float) -> None:
@@ -190,125 +181,6 @@ def pair_degrees(
     )
 
 
-_NO_SUPPORT: Final[frozenset[int]] = frozenset()
-
-
-class _Network:
-    """Relation masks on ordered action pairs (unconstrained = ALL), kept path-consistent.
-
-    Each narrowed edge also records its *support*: the tags of the constraints whose
-    propagation narrowed it. An edge that becomes empty is explained by its support and
-    that of the two edges it was composed from.
-
-    Cells are kept in flat lists indexed by node numbers, and a constraint that fails
-    is undone from a journal of the cells it changed: the greedy assignment tries
-    every candidate, and copying the network for each try cost more than the
-    propagation itself.
-    """
-
-    def __init__(self, nodes: Iterable[str]) -> None:
-        self.nodes = tuple(sorted(set(nodes)))
-        self.index = {a: i for i, a in enumerate(self.nodes)}
-        size = len(self.nodes) ** 2
-        self.masks = [ALL] * size
-        self.support = [_NO_SUPPORT] * size
-
-    def _set(self, i: int, j: int, m: int, support: frozenset[int], journal: list[Any]) -> None:
-        n = len(self.nodes)
-        for cell, value in ((i * n + j, m), (j * n + i, _converse(m))):
-            journal.append((cell, self.masks[cell], self.support[cell]))
-            self.masks[cell], self.support[cell] = value, support
-
-    def undo(self, journal: list[Any]) -> None:
-        """Put back the cells ``journal`` records, latest first."""
-        for cell, m, support in reversed(journal):
-            self.masks[cell], self.support[cell] = m, support
-
-    def constrain(
-        self, x: str, y: str, m: int, tag: int, journal: list[Any] | None = None
-    ) -> frozenset[int] | None:
-        """Intersect (x, y) with mask ``m`` and propagate (PC-2 from that edge alone).
-
-        Incremental: the network is path-consistent before, so only triangles through a
-        narrowed edge can narrow further. Returns ``None`` if the network stays
-        path-consistent, the cells it changed appended to ``journal`` (for
-        :meth:`undo`); else the tags that emptied an edge, and the network is left as
-        it was before the call.
-        """
-        n, masks, support = len(self.nodes), self.masks, self.support
-        i, j = self.index[x], self.index[y]
-        new = masks[i * n + j] & m
-        if new == 0:
-            return support[i * n + j] | {tag}
-        if new == masks[i * n + j]:
-            return None
-        changed: list[Any] = []
-        self._set(i, j, new, support[i * n + j] | {tag}, changed)
-        emptied = self._propagate(i, j, changed)
-        if emptied is not None:
-            self.undo(changed)
-        elif journal is not None:
-            journal.extend(changed)
-        return emptied
-
-    def _propagate(self, i: int, j: int, journal: list[Any]) -> frozenset[int] | None:
-        """PC-2 from the narrowed edge (i, j); the support of an emptied edge, if any."""
-        n, masks, support = len(self.nodes), self.masks, self.support
-        queue, queued = deque([(i, j)]), {(i, j)}
-        while queue:
-            i, j = queue.popleft()
-            queued.discard((i, j))
-            for k in range(n):
-                if k in (i, j):  # a tuple: building a set each time cost a tenth
-                    continue
-                # The two triangles through (i, j): (i, k) via j and (k, j) via i. A
-                # composition with an unconstrained edge is unconstrained: no change.
-                for p, mid, q in ((i, j, k), (k, i, j)):
-                    left, right = masks[p * n + mid], masks[mid * n + q]
-                    if ALL in (left, right):
-                        continue
-                    old = masks[p * n + q]
-                    new = old & _compose(left, right)
-                    if new == old:
-                        continue
-                    why = support[p * n + q] | support[p * n + mid] | support[mid * n + q]
-                    if new == 0:
-                        return why
-                    self._set(p, q, new, why, journal)
-                    if (p, q) not in queued and (q, p) not in queued:
-                        queue.append((p, q))
-                        queued.add((p, q))
-        return None
-
-
-def path_consistent(masks: Mapping[tuple[str, str], int]) -> bool:
-    """Return whether a network of relation masks has a non-empty path-consistent closure.
-
-    Args:
-        masks: (x, y) -> 13-bit mask of the relations allowed from x to y; pairs not
-            given are unconstrained; (x, y) and (y, x) may both be given.
-
-    For networks whose masks are single relations or ALL this decides consistency.
-
-    >>> before = mask(["before"])
-    >>> path_consistent({("a", "b"): before, ("b", "c"): before})
-    True
-    >>> path_consistent({("a", "b"): before, ("b", "c"): before, ("c", "a"): before})
-    False
-
-    Raises:
-        ValueError: a mask is outside ``0 .. ALL`` or a pair is (x, x).
-    """
-    network = _Network(a for edge in masks for a in edge)
-    for (x, y), m in masks.items():
-        if x == y or not 0 <= m <= ALL:
-            msg = f"need a pair of distinct actions and a mask in 0..{ALL}, got {(x, y)}: {m}"
-            raise ValueError(msg)
-        if network.constrain(x, y, m, 0) is not None:
-            return False
-    return True
-
-
 def _candidates(degrees: Sequence[PairDegrees], tau: float) -> list[STTC]:
     seen: set[frozenset[str]] = set()
     candidates = []
@@ -386,7 +258,7 @@ class GreedyAssigner:
 
     def __init__(self) -> None:
         """Start with no candidate taken."""
-        self._network: _Network | None = None
+        self._network: Network | None = None
         self._keys: list[tuple[str, str, Relation]] = []
         self._outcomes: list[_Kept | _Conflict] = []
 
@@ -403,7 +275,7 @@ class GreedyAssigner:
         nodes = tuple(sorted({a for pd in degrees for a in (pd.a1, pd.a2)}))
         network = self._network
         if network is None or network.nodes != nodes:
-            network = self._network = _Network(nodes)
+            network = self._network = Network(nodes)
             self._keys, self._outcomes = [], []
         keys = [(c.a1, c.a2, c.relation) for c in candidates]
         shared = 0

@@ -21,16 +21,15 @@ of actions, so that subtask numbering does not matter.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Final, Literal
+from typing import Any, Literal
 
 import networkx as nx
 
-from pipeline.errors import InfeasibleError
-from pipeline.model.allen import ALL, Relation, compose_masks, converse, converse_mask, mask
+from pipeline.model.allen import Relation, converse, mask
 from pipeline.model.constraints import TaskConstraints
+from pipeline.model.network import closure
 from pipeline.model.subtasks import SEPARATING
 from pipeline.model.truth import Truth, normalise
 
@@ -49,8 +48,6 @@ Triple = tuple[str, Relation, str]
 """An STTC as ``(a1, relation, a2)`` with ``a1 < a2``."""
 
 Verdict = Literal["TP", "FP", "entailed FP", "ambiguous"]
-
-_EQUALS: Final = mask(["equals"])
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,59 +128,19 @@ def _sorted(triples: Iterable[Triple]) -> tuple[Triple, ...]:
 def truth_closure(
     actions: Sequence[str], constraints: Iterable[Triple]
 ) -> dict[tuple[str, str], int]:
-    """Return the path-consistent relation masks of a network of Allen constraints.
+    """Return the path-consistent relation masks of a truth's STTCs (:func:`closure`).
 
     The network has a node per action; ``constraints`` fix single relations, every other
-    pair starts unconstrained (:data:`~pipeline.model.allen.ALL`). Path consistency
-    (Mackworth's PC-2) then tightens each pair (i, k) to ``M[i][k] & M[i][j] o M[j][k]``
-    for every third action j until nothing changes. PC is not complete for the full
-    interval algebra, so a mask may still hold relations no solution has; a single
-    relation left is always entailed, which is what scoring needs.
+    pair starts unconstrained. A single relation left in a pair's mask is entailed,
+    which is what scoring needs.
 
     Returns:
         (a1, a2) with a1 < a2 -> mask of the relations a1 can have to a2.
 
-    >>> from pipeline.model.allen import relations_of
-    >>> c = truth_closure(["a", "b", "c"], [("a", "before", "b"), ("b", "before", "c")])
-    >>> relations_of(c["a", "c"])
-    ('before',)
-
     Raises:
         InfeasibleError: The constraints contradict each other (a pair's mask empties).
     """
-    names = sorted(set(actions) | {a for c in constraints for a in (c[0], c[2])})
-    index = {a: i for i, a in enumerate(names)}
-    n = len(names)
-    m = [[_EQUALS if i == j else ALL for j in range(n)] for i in range(n)]
-    queue: deque[tuple[int, int]] = deque()
-
-    def tighten(i: int, j: int, allowed: int, why: str) -> None:
-        new = m[i][j] & allowed
-        if new == m[i][j]:
-            return
-        if new == 0:
-            msg = (
-                f"the truth's STTCs contradict each other: {names[i]!r} and {names[j]!r} "
-                f"can have no relation ({why})"
-            )
-            raise InfeasibleError(msg, (names[i], names[j]))
-        m[i][j], m[j][i] = new, converse_mask(new)
-        queue.append((i, j))
-
-    for a1, relation, a2 in constraints:
-        tighten(index[a1], index[a2], mask([relation]), f"stated {relation}")
-    while queue:
-        i, j = queue.popleft()
-        for k in range(n):
-            if k in {i, j}:
-                continue
-            # Every triangle through (i, j): (i, k) via j and (k, j) via i. A composition
-            # with an unconstrained pair is unconstrained (the algebra is integral).
-            if m[j][k] != ALL:
-                tighten(i, k, compose_masks(m[i][j], m[j][k]), f"via {names[j]!r}")
-            if m[k][i] != ALL:
-                tighten(k, j, compose_masks(m[k][i], m[i][j]), f"via {names[i]!r}")
-    return {(names[i], names[j]): m[i][j] for i in range(n) for j in range(i + 1, n)}
+    return closure(actions, constraints, name="the truth's STTCs")
 
 
 def closure_of(truth: Truth) -> dict[tuple[str, str], int]:

@@ -16,6 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pipeline.errors import InfeasibleError
 from pipeline.model.allen import (
     ALL,
     KEYPOINTS,
@@ -25,6 +26,7 @@ from pipeline.model.allen import (
     classify,
     converse,
     mask,
+    relations_of,
 )
 from pipeline.model.apkm import APKM, DurationStats, PairModel, fit_apkm
 from pipeline.model.constraints import STTC, PairDegrees
@@ -36,12 +38,12 @@ from pipeline.model.inference import (
     find_subtasks,
     infer_constraints,
     pair_degrees,
-    path_consistent,
     relation_counts,
     relation_counts_of,
     symbolic_degrees,
 )
 from pipeline.model.mixture import Mixture
+from pipeline.model.network import closure, path_consistent
 
 Interval = tuple[float, float]
 
@@ -118,6 +120,11 @@ Network = dict[tuple[str, str], set[Relation]]
 
 def naive_pc(actions: Sequence[str], sttcs: Sequence[STTC]) -> bool:
     """Path consistency to a fixpoint over all triangles; False if a set empties."""
+    return all(naive_closure(actions, sttcs).values())
+
+
+def naive_closure(actions: Sequence[str], sttcs: Sequence[STTC]) -> Network:
+    """The relation sets of every ordered pair at the fixpoint (some empty if none)."""
     rel: Network = {(x, y): set(RELATIONS) for x in actions for y in actions if x != y}
     for c in sttcs:
         rel[c.a1, c.a2] &= {c.relation}
@@ -130,7 +137,7 @@ def naive_pc(actions: Sequence[str], sttcs: Sequence[STTC]) -> bool:
             if not rel[x, y] <= allowed:
                 rel[x, y] &= allowed
                 changed = True
-    return all(rel.values())
+    return rel
 
 
 def realisable(actions: Sequence[str], sttcs: Sequence[STTC]) -> bool:
@@ -415,6 +422,33 @@ def test_path_consistent_agrees_with_the_naive_fixpoint(
     actions = sorted({a for c in sttcs for a in (c.a1, c.a2)})
     masks = {(c.a1, c.a2): mask([c.relation]) for c in sttcs}
     assert path_consistent(masks) == naive_pc(actions, sttcs)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.integers(2, 5).flatmap(
+        lambda n: st.dictionaries(
+            st.tuples(st.integers(0, n - 1), st.integers(0, n - 1)).filter(lambda e: e[0] < e[1]),
+            st.sampled_from(RELATIONS),
+        )
+    )
+)
+def test_the_closure_is_the_naive_fixpoint_or_names_the_contradiction(
+    edges: dict[tuple[int, int], Relation],
+) -> None:
+    sttcs = [STTC(f"a{x}", r, f"a{y}", 1.0) for (x, y), r in edges.items()]
+    actions = [f"a{i}" for i in range(6)]
+    expected = naive_closure(actions, sttcs)
+    triples = [(c.a1, c.relation, c.a2) for c in sttcs]
+    if not all(expected.values()):
+        with pytest.raises(InfeasibleError, match="contradict each other") as info:
+            closure(actions, triples)
+        assert set(info.value.conflicts) <= {" ".join(t) for t in triples}
+        return
+    got = closure(actions, triples)
+    assert set(got) == {(x, y) for x, y in itertools.combinations(actions, 2)}
+    for (x, y), m in got.items():
+        assert set(relations_of(m)) == expected[x, y]
 
 
 def test_path_consistent_takes_unions_and_rejects_bad_masks() -> None:
