@@ -64,7 +64,15 @@ from pipeline.model.allen import (
 from pipeline.model.constraints import STTC, TaskConstraints
 from pipeline.model.fuzzy import DEFAULT_EPSILON
 from pipeline.model.planner import HandOrderSearch
-from pipeline.model.stn import Bound, Target, TemporalNetwork, best_timing
+from pipeline.model.stn import (
+    INF,
+    Bound,
+    PointIndex,
+    Target,
+    TemporalNetwork,
+    best_timing,
+    point_bound,
+)
 
 __all__ = [
     "DEFAULT_MARGIN",
@@ -85,7 +93,6 @@ ORDER_KEYS: Final[tuple[OrderKey, ...]] = get_args(OrderKey)
 
 MAX_SUBTASK_ORDERS: Final = 720  # orders ``best`` tries: all of 6 free subtasks
 _SEARCH_BUDGET: Final = 100_000  # trial networks of the order search before it gives up
-_INF: Final = float("inf")
 _NS_DECIMALS: Final = 9
 PLAN_RESOLUTION: Final = 1e-9  # s: a difference of two times rounded to ns is this far off
 
@@ -210,27 +217,10 @@ def ssttcs_within_one_std(plan: Plan) -> tuple[int, int]:
     return sum(within_one_std(plan, t) for t in ssttcs), len(ssttcs)
 
 
-class _Index:
-    """Time point 0 is the plan's start; then each action's start and end."""
-
-    def __init__(self, actions: Sequence[str]) -> None:
-        self._start = {a: 1 + 2 * k for k, a in enumerate(actions)}
-        self.size = 1 + 2 * len(actions)
-
-    def start(self, action: str) -> int:
-        return self._start[action]
-
-    def end(self, action: str) -> int:
-        return self._start[action] + 1
-
-    def keypoint(self, action: str, which: str) -> int:
-        return self.start(action) if which == "s" else self.end(action)
-
-
 def _assign_hands(  # noqa: PLR0913 - the plan's parts so far
     model: TaskConstraints,
     selection: Sequence[str],
-    index: _Index,
+    index: PointIndex,
     network: TemporalNetwork,
     config: PlanConfig,
     *,
@@ -352,39 +342,33 @@ def _check(model: TaskConstraints, selection: Sequence[str], config: PlanConfig)
         if action not in selection:
             msg = f"a duration is given for {action!r}, which is not planned"
             raise ValueError(msg)
-        if not 0 < lo <= hi < _INF:
+        if not 0 < lo <= hi < INF:
             msg = f"the duration of {action!r} must satisfy 0 < least <= greatest, got {lo}, {hi}"
             raise ValueError(msg)
 
 
-def _sttc_bounds(index: _Index, c: STTC, eps: float, margin: float) -> list[Bound]:
+def _sttc_bounds(index: PointIndex, c: STTC, eps: float, margin: float) -> list[Bound]:
     """All four point conditions of ``a1 R a2``, kept ``margin`` inside their regions."""
     label = f"{c.a1} {c.relation} {c.a2}"
-    bounds = []
-    for key, relation in point_conditions(c.relation).items():
-        x, y = index.keypoint(c.a1, key[0]), index.keypoint(c.a2, key[1])
-        # Bound(i, j, lo, hi) is lo <= t_j - t_i <= hi; the condition is on t_x - t_y.
-        if relation == "before":
-            bounds.append(Bound(x, y, eps + margin, _INF, label))
-        elif relation == "after":
-            bounds.append(Bound(y, x, eps + margin, _INF, label))
-        else:
-            width = max(eps - margin, 0.0)
-            bounds.append(Bound(y, x, -width, width, label))
-    return bounds
+    width = max(eps - margin, 0.0)
+    return [
+        point_bound(*index.keypoints(c.a1, c.a2, key), relation, (eps + margin, INF),
+                    (-width, width), label)
+        for key, relation in point_conditions(c.relation).items()
+    ]  # fmt: skip
 
 
 def _network(
     model: TaskConstraints,
     selection: Sequence[str],
-    index: _Index,
+    index: PointIndex,
     sttcs: Sequence[STTC],
     config: PlanConfig,
 ) -> TemporalNetwork:
     eps = float(model.parameters.get("epsilon", DEFAULT_EPSILON))
     bounds = []
     for a in selection:
-        bounds.append(Bound(0, index.start(a), 0.0, _INF, f"{a} starts in the plan"))
+        bounds.append(Bound(0, index.start(a), 0.0, INF, f"{a} starts in the plan"))
         stats = model.durations[a]
         lo, hi = config.durations.get(a, (stats.min, stats.max))
         source = "requested" if a in config.durations else "observed"
@@ -399,12 +383,14 @@ def _network(
         raise InfeasibleError(msg, err.conflicts) from None
 
 
-def _precede(index: _Index, network: TemporalNetwork, a: str, b: str) -> InfeasibleError | None:
+def _precede(
+    index: PointIndex, network: TemporalNetwork, a: str, b: str
+) -> InfeasibleError | None:
     """Why ``a`` cannot end before ``b`` starts (``None`` if it can)."""
     trial = network.copy()
     label = "one hand"
     try:
-        trial.add(Bound(index.end(a), index.start(b), 0.0, _INF, label))
+        trial.add(Bound(index.end(a), index.start(b), 0.0, INF, label))
     except InfeasibleError as err:
         return err
     return None
@@ -459,7 +445,7 @@ def _sort_keys(
 
 
 def _orders(
-    hands: Mapping[str, Hand], index: _Index, network: TemporalNetwork, key: SortKey
+    hands: Mapping[str, Hand], index: PointIndex, network: TemporalNetwork, key: SortKey
 ) -> tuple[dict[Hand, tuple[str, ...]], TemporalNetwork]:
     """The first order of each hand (by ``key``) that the network allows."""
     mine = {h: sorted((a for a in hands if hands[a] == h), key=key) for h in HANDS}
@@ -478,7 +464,7 @@ def _orders(
 
 
 def _targets(
-    model: TaskConstraints, selection: Sequence[str], index: _Index, config: PlanConfig
+    model: TaskConstraints, selection: Sequence[str], index: PointIndex, config: PlanConfig
 ) -> tuple[list[Target], list[PlanTarget]]:
     """The LP's targets and their descriptions (value still 0), in the same order."""
     lp: list[Target] = []
@@ -499,7 +485,7 @@ def _targets(
     for s in model.ssttcs:
         if s.a1 in chosen and s.a2 in chosen:
             key = KEYPOINTS_BY_NAME[s.keypoints]
-            x, y = index.keypoint(s.a1, key[0]), index.keypoint(s.a2, key[1])
+            x, y = index.keypoints(s.a1, s.a2, key)
             target = PlanTarget(
                 s.a1, s.a2, s.relation, s.keypoints, s.mean, s.std, weight(s.std), 0.0
             )
@@ -526,7 +512,7 @@ def plan_task(
     _check(model, selection, config)
     chosen = set(selection)
     sttcs = tuple(c for c in model.sttcs if c.a1 in chosen and c.a2 in chosen)
-    index = _Index(selection)
+    index = PointIndex(selection)
     network = _network(model, selection, index, sttcs, config)
     keys = _sort_keys(model, selection, config)
     hands = _assign_hands(model, selection, index, network, config, key=keys[0])

@@ -34,9 +34,16 @@ from numpy.typing import NDArray
 
 from pipeline.errors import InfeasibleError, SpecError
 from pipeline.model.actions import HANDS, Hand, Observation
-from pipeline.model.allen import Keypoints, necessary_conditions, point_conditions
+from pipeline.model.allen import necessary_conditions, point_conditions
 from pipeline.model.annotation import annotate
-from pipeline.model.stn import Bound, TemporalNetwork, best_timing
+from pipeline.model.stn import (
+    INF,
+    Bound,
+    PointIndex,
+    TemporalNetwork,
+    best_timing,
+    point_bound,
+)
 from pipeline.model.taskspec import ConstraintSpec, Distribution, ModeSpec, TaskSpec
 from pipeline.model.timebase import frame_to_ns
 
@@ -51,7 +58,7 @@ __all__ = [
     "sample_demonstrations",
 ]
 
-INF: Final = float("inf")
+
 MAX_EXECUTIONS: Final = 100_000
 _MIN_WEIGHT_STD: Final = 0.05  # s: a target with a tiny std must not dominate the LP
 
@@ -79,40 +86,6 @@ class Demonstration:
     observations: tuple[Observation, ...]
 
 
-class PointIndex:
-    """Numbers the time points of a task.
-
-    Point 0 is the origin, then each action's start and end, then the start and end of
-    each subtask's span.
-    """
-
-    def __init__(self, spec: TaskSpec) -> None:
-        self.origin = 0
-        actions, subtasks = spec.action_ids, spec.subtasks
-        self._start = {a: 1 + 2 * k for k, a in enumerate(actions)}
-        offset = 1 + 2 * len(actions)
-        self._span = {s: (offset + 2 * k, offset + 2 * k + 1) for k, s in enumerate(subtasks)}
-        self.size = offset + 2 * len(subtasks)
-
-    def start(self, action: str) -> int:
-        """Point of the action's start."""
-        return self._start[action]
-
-    def end(self, action: str) -> int:
-        """Point of the action's end."""
-        return self._start[action] + 1
-
-    def span(self, subtask: str) -> tuple[int, int]:
-        """Points of the start and end of the subtask's span."""
-        return self._span[subtask]
-
-    def keypoints(self, a1: str, a2: str, key: Keypoints) -> tuple[int, int]:
-        """Points (of a1, of a2) whose difference ``key`` names (ss, se, es, ee)."""
-        first = self.start(a1) if key[0] == "s" else self.end(a1)
-        second = self.start(a2) if key[1] == "s" else self.end(a2)
-        return first, second
-
-
 def _constraint_bounds(
     spec: TaskSpec, index: PointIndex, constraint: ConstraintSpec
 ) -> Iterator[Bound]:
@@ -120,18 +93,9 @@ def _constraint_bounds(
     conditions = point_conditions(constraint.relation)
     for key in necessary_conditions(constraint.relation):
         x, y = index.keypoints(constraint.a1, constraint.a2, key)
-        label = constraint.label
-        if conditions[key] == "equals":
-            yield Bound(x, y, 0.0, 0.0, label)
-            continue
         gap = constraint.offsets.get(key)
-        lo, hi = gap.support(floor=spec.min_gap) if gap else (spec.min_gap, INF)
-        # before: t_x < t_y by the gap; after: t_y < t_x by the gap.
-        yield (
-            Bound(x, y, lo, hi, label)
-            if conditions[key] == "before"
-            else Bound(y, x, lo, hi, label)
-        )
+        apart = gap.support(floor=spec.min_gap) if gap else (spec.min_gap, INF)
+        yield point_bound(x, y, conditions[key], apart, (0.0, 0.0), constraint.label)
 
 
 def _mode_constraints(spec: TaskSpec, mode: ModeSpec) -> tuple[ConstraintSpec, ...]:
@@ -234,7 +198,7 @@ def enumerate_executions(spec: TaskSpec, limit: int = MAX_EXECUTIONS) -> tuple[E
             the constraints that conflict.
         SpecError: The task has more than ``limit`` executions.
     """
-    index = PointIndex(spec)
+    index = PointIndex(spec.action_ids, spec.subtasks)
     found: list[Execution] = []
     for mode in spec.modes:
         try:
@@ -265,7 +229,7 @@ def enumerate_executions(spec: TaskSpec, limit: int = MAX_EXECUTIONS) -> tuple[E
 
 def execution_network(spec: TaskSpec, execution: Execution) -> TemporalNetwork:
     """Return the temporal network of one execution (consistent by construction)."""
-    index = PointIndex(spec)
+    index = PointIndex(spec.action_ids, spec.subtasks)
     mode = next(m for m in spec.modes if m.name == execution.mode)
     bounds = _mode_bounds(spec, index, mode)
     for hand in HANDS:
@@ -331,7 +295,7 @@ def _observe(  # noqa: PLR0913 - the demonstration's two random streams, by keyw
     (:func:`~pipeline.model.annotation.annotate`); without it the labels are the true
     segments, moved only by the jitter.
     """
-    index = PointIndex(spec)
+    index = PointIndex(spec.action_ids, spec.subtasks)
 
     def jitter() -> float:
         if not spec.jitter:
@@ -388,7 +352,7 @@ def sample_demonstrations(
     demonstrations do not change when more are asked for.
     """
     executions = tuple(executions or enumerate_executions(spec))
-    index = PointIndex(spec)
+    index = PointIndex(spec.action_ids, spec.subtasks)
     weights = np.array([m.weight for m in spec.modes])
     by_mode = {
         m.name: [k for k, ex in enumerate(executions) if ex.mode == m.name] for m in spec.modes

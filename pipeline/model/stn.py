@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import pairwise
+from typing import Final
 
 import networkx as nx
 import numpy as np
@@ -24,8 +25,11 @@ from numpy.typing import NDArray
 from scipy.optimize import linprog
 
 from pipeline.errors import InfeasibleError
+from pipeline.model.allen import Keypoints, PointRelation
 
-__all__ = ["Bound", "Target", "TemporalNetwork", "best_timing"]
+__all__ = ["INF", "Bound", "PointIndex", "Target", "TemporalNetwork", "best_timing", "point_bound"]
+
+INF: Final = float("inf")
 
 _TOL = 1e-9  # seconds: rounding of float bounds, far below any label resolution
 # Relative slack on an objective's optimum while later objectives are optimised. The
@@ -46,6 +50,60 @@ class Bound:
     lo: float
     hi: float
     label: str
+
+
+class PointIndex:
+    """Numbers the time points of a task's network.
+
+    Point 0 is the origin, then each action's start and end, then the start and end of
+    each named span (the synthetic planner's subtasks; the plan has none).
+    """
+
+    def __init__(self, actions: Sequence[str], spans: Sequence[str] = ()) -> None:
+        """Number ``actions`` and ``spans``, in order."""
+        self.origin = 0
+        self._start = {a: 1 + 2 * k for k, a in enumerate(actions)}
+        offset = 1 + 2 * len(actions)
+        self._span = {s: (offset + 2 * k, offset + 2 * k + 1) for k, s in enumerate(spans)}
+        self.size = offset + 2 * len(spans)
+
+    def start(self, action: str) -> int:
+        """Point of the action's start."""
+        return self._start[action]
+
+    def end(self, action: str) -> int:
+        """Point of the action's end."""
+        return self._start[action] + 1
+
+    def span(self, name: str) -> tuple[int, int]:
+        """Points of the start and end of a span."""
+        return self._span[name]
+
+    def keypoints(self, a1: str, a2: str, key: Keypoints) -> tuple[int, int]:
+        """Points (of a1, of a2) whose difference ``key`` names (ss, se, es, ee)."""
+        first = self.start(a1) if key[0] == "s" else self.end(a1)
+        second = self.start(a2) if key[1] == "s" else self.end(a2)
+        return first, second
+
+
+def point_bound(  # noqa: PLR0913, PLR0917 - a condition on two points, its two ranges
+    x: int,
+    y: int,
+    condition: PointRelation,
+    apart: tuple[float, float],
+    equal: tuple[float, float],
+    label: str,
+) -> Bound:
+    """The bound that keeps ``t[x] - t[y]`` in the region of a point relation.
+
+    ``before``: ``t[y] - t[x]`` in ``apart``; ``after``: ``t[x] - t[y]`` in ``apart``;
+    ``equals``: ``t[x] - t[y]`` in ``equal``.
+    """
+    if condition == "before":
+        return Bound(x, y, *apart, label)
+    if condition == "after":
+        return Bound(y, x, *apart, label)
+    return Bound(y, x, *equal, label)
 
 
 class TemporalNetwork:

@@ -177,7 +177,7 @@ def _forced_relation(
 def _entailed(
     spec: TaskSpec, executions: Sequence[Execution], margin: float
 ) -> dict[tuple[str, str], Relation]:
-    index = PointIndex(spec)
+    index = PointIndex(spec.action_ids, spec.subtasks)
     # Jitter is truncated at 2 std on each keypoint, rounding moves each by < 1/2 frame.
     slack = 4 * spec.jitter + 1 / spec.fps
     pairs = list(combinations(sorted(spec.action_ids), 2))

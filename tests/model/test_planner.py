@@ -385,7 +385,7 @@ def test_enumeration_equals_the_brute_force_and_every_network_is_consistent(name
         network = execution_network(spec, execution)  # raises if inconsistent
         for hand in ("left", "right"):
             for prev, nxt in pairwise(execution.sequence(hand)):
-                index = PointIndex(spec)
+                index = PointIndex(spec.action_ids, spec.subtasks)
                 assert network.bounds_of(index.end(prev), index.start(nxt))[0] >= 0.0
 
 

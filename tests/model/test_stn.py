@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pipeline.errors import InfeasibleError
-from pipeline.model.stn import Bound, TemporalNetwork
+from pipeline.model.stn import Bound, PointIndex, TemporalNetwork, point_bound
 
 INF = math.inf
 
@@ -245,3 +245,21 @@ def test_a_bound_beyond_the_tightest_ones_is_rejected_with_an_inconsistent_set(
     assert not consistent(n, named)
     assert np.array_equal(network.distance, distance)
     assert network.bounds == bounds
+
+
+def test_the_point_index_numbers_origin_actions_then_spans() -> None:
+    index = PointIndex(["a", "b"], ["s"])
+    assert (index.origin, index.start("a"), index.end("a"), index.start("b")) == (0, 1, 2, 3)
+    assert index.span("s") == (5, 6)
+    assert index.size == 7
+    assert index.keypoints("a", "b", "es") == (2, 3)
+    assert index.keypoints("b", "a", "se") == (3, 2)
+
+
+def test_a_point_bound_keeps_the_difference_in_its_relations_region() -> None:
+    # Bound(i, j, lo, hi) is lo <= t_j - t_i <= hi; the condition is on t_x - t_y.
+    assert point_bound(1, 2, "before", (0.1, INF), (-0.1, 0.1), "c") == Bound(1, 2, 0.1, INF, "c")
+    assert point_bound(1, 2, "after", (0.1, INF), (-0.1, 0.1), "c") == Bound(2, 1, 0.1, INF, "c")
+    assert point_bound(1, 2, "equals", (0.1, INF), (-0.1, 0.1), "c") == Bound(2, 1, -0.1, 0.1, "c")
+    network = TemporalNetwork(3, [point_bound(1, 2, "before", (0.5, 1.0), (0.0, 0.0), "c")])
+    assert network.bounds_of(1, 2) == (0.5, 1.0)
