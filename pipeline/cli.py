@@ -143,6 +143,49 @@ app = typer.Typer(
 INTERRUPTED = 130
 """Exit status of a run stopped by Ctrl-C (128 + SIGINT, as shells report it)."""
 
+# Options several commands take, declared once: the same flag, help and type wherever
+# it appears. Those whose help names what the command runs are made by a function.
+Ignore = Annotated[
+    str, typer.Option(help="Labels to leave out, comma-separated (verbs or action ids).")
+]
+Epsilon = Annotated[float, typer.Option(help="Equality margin, seconds.")]
+Tau = Annotated[float, typer.Option(help="Least degree of a candidate STTC.")]
+MinStd = Annotated[float, typer.Option(help="Variance floor of the GMMs as a std, seconds.")]
+GmmSeed = Annotated[int, typer.Option(help="Seed of the GMM initialisation.")]
+MethodOption = Annotated[
+    Method, typer.Option(help="apkm: fuzzy relations; symbolic: the crisp baseline.")
+]
+Methods = Annotated[str, typer.Option(help="Methods, comma-separated.")]
+Topic = Annotated[str, typer.Option(help="Annotation topic in ROS and MCAP recordings.")]
+Fps = Annotated[float, typer.Option(help="Frame rate of KIT Bimanual Actions label files.")]
+
+
+def _output(help_text: str) -> Any:  # noqa: ANN401 - typer's OptionInfo
+    """``--output``/``-o``: what the command writes."""
+    return typer.Option("--output", "-o", help=help_text)
+
+
+def _jobs(help_text: str, default: str) -> Any:  # noqa: ANN401 - typer's OptionInfo
+    """``--jobs``/``-j``: worker processes; ``help_text`` says what each runs."""
+    return typer.Option("--jobs", "-j", help=help_text, show_default=default)
+
+
+def _scheduler(what: str) -> Any:  # noqa: ANN401 - typer's OptionInfo
+    """``--scheduler``: run ``what`` on a Dask cluster instead of local processes."""
+    return typer.Option(
+        help=f"{what} on the Dask cluster of this scheduler, tcp://host:port "
+        r"(needs ttm-pipe\[cluster]).",  # \[: not rich markup
+        show_default=False,
+    )
+
+
+def _occurrences(
+    help_text: str = "Learn repeated actions as their occurrences, as fit --occurrences does.",
+) -> Any:  # noqa: ANN401 - typer's OptionInfo
+    """``--occurrences``: learn an action repeated within a demonstration per occurrence."""
+    return typer.Option("--occurrences", help=help_text)
+
+
 P = ParamSpec("P")
 R = TypeVar("R")
 
@@ -236,15 +279,9 @@ def extract_command(
             show_default=False,
         ),
     ],
-    output: Annotated[
-        Path, typer.Option("--output", "-o", help="The keypoint table to write (.parquet).")
-    ],
-    topic: Annotated[
-        str, typer.Option(help="Annotation topic in ROS and MCAP recordings.")
-    ] = DEFAULT_TOPIC,
-    fps: Annotated[
-        float, typer.Option(help="Frame rate of KIT Bimanual Actions label files.")
-    ] = 30.0,
+    output: Annotated[Path, _output("The keypoint table to write (.parquet).")],
+    topic: Topic = DEFAULT_TOPIC,
+    fps: Fps = 30.0,
     skip_invalid: Annotated[
         bool,
         typer.Option(
@@ -288,41 +325,23 @@ def extract_command(
 @_handle_errors
 def fit_command(
     keypoints: Annotated[Path, typer.Argument(help="Keypoint table.", show_default=False)],
-    output: Annotated[Path, typer.Option("--output", "-o", help="APKM file to write (.json).")],
-    ignore: Annotated[
-        str, typer.Option(help="Labels to leave out, comma-separated (verbs or action ids).")
-    ] = ",".join(DEFAULT_IGNORE),
-    min_std: Annotated[
-        float, typer.Option(help="Variance floor of the GMMs as a std, seconds.")
-    ] = DEFAULT_MIN_STD,
-    seed: Annotated[int, typer.Option(help="Seed of the GMM initialisation.")] = 0,
+    output: Annotated[Path, _output("APKM file to write (.json).")],
+    ignore: Ignore = ",".join(DEFAULT_IGNORE),
+    min_std: MinStd = DEFAULT_MIN_STD,
+    seed: GmmSeed = 0,
     fitter: Annotated[
         Fitter,
         typer.Option(help="batched: numpy EM over all sets at once; sklearn: the reference."),
     ] = "batched",
     jobs: Annotated[
-        int | None,
-        typer.Option(
-            "--jobs",
-            "-j",
-            help="Worker processes to fit in.",
-            show_default="all cores with --fitter sklearn, else 1",
-        ),
+        int | None, _jobs("Worker processes to fit in.", "all cores with --fitter sklearn, else 1")
     ] = None,
-    scheduler: Annotated[
-        str | None,
-        typer.Option(
-            help="Fit on the Dask cluster of this scheduler, tcp://host:port "
-            r"(needs ttm-pipe\[cluster]).",  # \[: not rich markup
-            show_default=False,
-        ),
-    ] = None,
+    scheduler: Annotated[str | None, _scheduler("Fit")] = None,
     occurrences: Annotated[
         bool,
-        typer.Option(
-            "--occurrences",
-            help="Learn an action done more than once on a hand of a demonstration as its "
-            'occurrences, "hold bowl #1", "hold bowl #2", ... by start time.',
+        _occurrences(
+            "Learn an action done more than once on a hand of a demonstration as its "
+            'occurrences, "hold bowl #1", "hold bowl #2", ... by start time.'
         ),
     ] = False,
 ) -> None:
@@ -362,14 +381,10 @@ def _say_repeats(found: tuple[Repeat, ...], *, learned: bool) -> None:
 @_handle_errors
 def infer_command(
     apkm: Annotated[Path, typer.Argument(help="APKM file (apkm.json).", show_default=False)],
-    output: Annotated[
-        Path, typer.Option("--output", "-o", help="Constraints file to write (.json).")
-    ],
-    epsilon: Annotated[float, typer.Option(help="Equality margin, seconds.")] = DEFAULT_EPSILON,
-    tau: Annotated[float, typer.Option(help="Least degree of a candidate STTC.")] = DEFAULT_TAU,
-    method: Annotated[
-        Method, typer.Option(help="apkm: fuzzy relations; symbolic: the crisp baseline.")
-    ] = "apkm",
+    output: Annotated[Path, _output("Constraints file to write (.json).")],
+    epsilon: Epsilon = DEFAULT_EPSILON,
+    tau: Tau = DEFAULT_TAU,
+    method: MethodOption = "apkm",
 ) -> None:
     """Infer contradiction-free STTCs, subtasks and SSTTCs from an APKM."""
     _exist(apkm)
@@ -391,7 +406,7 @@ def report_command(
     constraints: Annotated[
         Path, typer.Argument(help="Constraints file (constraints.json).", show_default=False)
     ],
-    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the report.")],
+    output: Annotated[Path, _output("Folder for the report.")],
     truth: Annotated[
         Path | None,
         typer.Option(help="Ground truth to score against (truth.json).", show_default=False),
@@ -435,7 +450,7 @@ def plan_command(
     constraints: Annotated[
         Path, typer.Argument(help="Constraints file (constraints.json).", show_default=False)
     ],
-    output: Annotated[Path, typer.Option("--output", "-o", help="Plan file to write (.json).")],
+    output: Annotated[Path, _output("Plan file to write (.json).")],
     actions: Annotated[
         str | None,
         typer.Option(help='Actions to plan, "a,b,..." (default: all).', show_default=False),
@@ -513,12 +528,12 @@ def sweep_command(
     truth: Annotated[
         list[Path], typer.Option(help="Truth of each APKM file, in order (repeatable).")
     ],
-    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for the results.")],
+    output: Annotated[Path, _output("Folder for the results.")],
     taus: Annotated[
         str, typer.Option(help="Grid of tau: start:stop:step or a,b,c.")
     ] = "0.3:0.95:0.05",
-    epsilon: Annotated[float, typer.Option(help="Equality margin, seconds.")] = DEFAULT_EPSILON,
-    methods: Annotated[str, typer.Option(help="Methods, comma-separated.")] = "apkm,symbolic",
+    epsilon: Epsilon = DEFAULT_EPSILON,
+    methods: Methods = ",".join(METHODS),
 ) -> None:
     """Score inference over a grid of tau on fitted datasets (sweep.csv, sweep.png)."""
     _exist(*apkm, *truth)
@@ -568,25 +583,13 @@ def evaluate_command(
             show_default=f"{DEFAULT_DEMOS}, or all if the dataset has fewer",
         ),
     ] = None,
-    methods: Annotated[str, typer.Option(help="Methods, comma-separated.")] = "apkm,symbolic",
+    methods: Methods = ",".join(METHODS),
     seed: Annotated[int, typer.Option(help="Seed of the scenarios' random draws.")] = 0,
     jobs: Annotated[
         int | None,
-        typer.Option(
-            "--jobs",
-            "-j",
-            help="Worker processes, each running whole scenarios (1: in this process).",
-            show_default="all cores",
-        ),
+        _jobs("Worker processes, each running whole scenarios (1: in this process).", "all cores"),
     ] = None,
-    scheduler: Annotated[
-        str | None,
-        typer.Option(
-            help="Run the scenarios on the Dask cluster of this scheduler, tcp://host:port "
-            r"(needs ttm-pipe\[cluster]).",  # \[: not rich markup
-            show_default=False,
-        ),
-    ] = None,
+    scheduler: Annotated[str | None, _scheduler("Run the scenarios")] = None,
     tau: Annotated[
         float | None,
         typer.Option(help="Least degree of a candidate STTC.", show_default=str(DEFAULT_TAU)),
@@ -602,9 +605,7 @@ def evaluate_command(
             show_default=str(DEFAULT_MIN_STD),
         ),
     ] = None,
-    ignore: Annotated[
-        str, typer.Option(help="Labels to leave out, comma-separated (verbs or action ids).")
-    ] = ",".join(DEFAULT_IGNORE),
+    ignore: Ignore = ",".join(DEFAULT_IGNORE),
     cold: Annotated[
         bool,
         typer.Option(
@@ -619,13 +620,7 @@ def evaluate_command(
             "--restart", help="Discard the scenarios of an earlier evaluation in the folder."
         ),
     ] = False,
-    occurrences: Annotated[
-        bool,
-        typer.Option(
-            "--occurrences",
-            help="Learn repeated actions as their occurrences, as fit --occurrences does.",
-        ),
-    ] = False,
+    occurrences: Annotated[bool, _occurrences()] = False,
     sweep: Annotated[
         str | None,
         typer.Option(
@@ -731,9 +726,7 @@ def batch_command(
             show_default=False,
         ),
     ],
-    output: Annotated[
-        Path, typer.Option("--output", "-o", help="Folder to write: one folder per task.")
-    ],
+    output: Annotated[Path, _output("Folder to write: one folder per task.")],
     group_by: Annotated[
         str,
         typer.Option(
@@ -741,30 +734,16 @@ def batch_command(
             "names its task; the default fits the KIT layout subject_k/task_.../take_n.",
         ),
     ] = DEFAULT_GROUP_BY,
-    topic: Annotated[
-        str, typer.Option(help="Annotation topic in ROS and MCAP recordings.")
-    ] = DEFAULT_TOPIC,
-    fps: Annotated[
-        float, typer.Option(help="Frame rate of KIT Bimanual Actions label files.")
-    ] = 30.0,
+    topic: Topic = DEFAULT_TOPIC,
+    fps: Fps = 30.0,
     skip_invalid: Annotated[
         bool, typer.Option("--skip-invalid", help="Leave bad records out, as extract does.")
     ] = False,
-    ignore: Annotated[
-        str, typer.Option(help="Labels to leave out, comma-separated (verbs or action ids).")
-    ] = ",".join(DEFAULT_IGNORE),
-    epsilon: Annotated[float, typer.Option(help="Equality margin, seconds.")] = DEFAULT_EPSILON,
-    tau: Annotated[float, typer.Option(help="Least degree of a candidate STTC.")] = DEFAULT_TAU,
-    method: Annotated[
-        Method, typer.Option(help="apkm: fuzzy relations; symbolic: the crisp baseline.")
-    ] = "apkm",
-    occurrences: Annotated[
-        bool,
-        typer.Option(
-            "--occurrences",
-            help="Learn repeated actions as their occurrences, as fit --occurrences does.",
-        ),
-    ] = False,
+    ignore: Ignore = ",".join(DEFAULT_IGNORE),
+    epsilon: Epsilon = DEFAULT_EPSILON,
+    tau: Tau = DEFAULT_TAU,
+    method: MethodOption = "apkm",
+    occurrences: Annotated[bool, _occurrences()] = False,
     folds: Annotated[
         int, typer.Option(help="Folds of each task's cross-validation (validate --folds).")
     ] = DEFAULT_FOLDS,
@@ -777,22 +756,9 @@ def batch_command(
         ),
     ] = None,
     jobs: Annotated[
-        int | None,
-        typer.Option(
-            "--jobs",
-            "-j",
-            help="Worker processes, each running whole tasks.",
-            show_default="all cores",
-        ),
+        int | None, _jobs("Worker processes, each running whole tasks.", "all cores")
     ] = None,
-    scheduler: Annotated[
-        str | None,
-        typer.Option(
-            help="Run the tasks on the Dask cluster of this scheduler, tcp://host:port "
-            r"(needs ttm-pipe\[cluster]).",
-            show_default=False,
-        ),
-    ] = None,
+    scheduler: Annotated[str | None, _scheduler("Run the tasks")] = None,
 ) -> None:
     """Learn one model, report and plan per task of a dataset, and an index of them."""
     _exist(*sources, folders=True)
@@ -831,9 +797,7 @@ def evaluation_report_command(
             help="Output folders of ttm-pipe evaluate, one dataset each.", show_default=False
         ),
     ],
-    output: Annotated[
-        Path, typer.Option("--output", "-o", help="Folder for report.html and the figures.")
-    ],
+    output: Annotated[Path, _output("Folder for report.html and the figures.")],
 ) -> None:
     """Combine finished evaluations into one report: figures, summary.csv, report.html."""
     _exist(*runs, folders=True)
@@ -850,9 +814,7 @@ def evaluation_report_command(
 @_handle_errors
 def synth_command(
     spec: Annotated[Path, typer.Argument(help="Task spec (TOML).", show_default=False)],
-    output: Annotated[
-        Path, typer.Option("--output", "-o", help="Folder for recordings, spec and truth.json.")
-    ],
+    output: Annotated[Path, _output("Folder for recordings, spec and truth.json.")],
     demos: Annotated[
         int | None,
         typer.Option(help="Number of demonstrations [default: the spec's].", show_default=False),
@@ -861,9 +823,7 @@ def synth_command(
     fmt: Annotated[
         RecordingFormat, typer.Option("--format", help="Recording format to write.")
     ] = "mcap",
-    topic: Annotated[
-        str, typer.Option(help="Annotation topic in ROS and MCAP recordings.")
-    ] = DEFAULT_TOPIC,
+    topic: Topic = DEFAULT_TOPIC,
 ) -> None:
     """Generate demonstrations of a task spec, with their ground truth (truth.json)."""
     _exist(spec)
@@ -890,9 +850,7 @@ def synth_command(
 @_handle_errors
 def timeline_command(
     keypoints: Annotated[Path, typer.Argument(help="Keypoint table.", show_default=False)],
-    output: Annotated[
-        Path, typer.Option("--output", "-o", help="Picture to write (.png, .svg or .pdf).")
-    ],
+    output: Annotated[Path, _output("Picture to write (.png, .svg or .pdf).")],
     demo: Annotated[
         list[str] | None,
         typer.Option("--demo", help="Demonstration to draw (repeatable).", show_default=False),
@@ -936,29 +894,17 @@ def validate_command(
             "comma-separated (1 is always among them)."
         ),
     ] = "0.25,0.5,0.75,1",
-    method: Annotated[
-        Method, typer.Option(help="apkm: fuzzy relations; symbolic: the crisp baseline.")
-    ] = "apkm",
-    epsilon: Annotated[float, typer.Option(help="Equality margin, seconds.")] = DEFAULT_EPSILON,
-    tau: Annotated[float, typer.Option(help="Least degree of a candidate STTC.")] = DEFAULT_TAU,
-    ignore: Annotated[
-        str, typer.Option(help="Labels to leave out, comma-separated (verbs or action ids).")
-    ] = ",".join(DEFAULT_IGNORE),
-    min_std: Annotated[
-        float, typer.Option(help="Variance floor of the GMMs as a std, seconds.")
-    ] = DEFAULT_MIN_STD,
-    seed: Annotated[int, typer.Option(help="Seed of the GMM initialisation.")] = 0,
+    method: MethodOption = "apkm",
+    epsilon: Epsilon = DEFAULT_EPSILON,
+    tau: Tau = DEFAULT_TAU,
+    ignore: Ignore = ",".join(DEFAULT_IGNORE),
+    min_std: MinStd = DEFAULT_MIN_STD,
+    seed: GmmSeed = 0,
     fitter: Annotated[
         Fitter,
         typer.Option(help="batched: numpy EM over all sets at once; sklearn: the reference."),
     ] = "batched",
-    occurrences: Annotated[
-        bool,
-        typer.Option(
-            "--occurrences",
-            help="Learn repeated actions as their occurrences, as fit --occurrences does.",
-        ),
-    ] = False,
+    occurrences: Annotated[bool, _occurrences()] = False,
 ) -> None:
     """Cross-validate the learned model on held-out demonstrations (no truth needed)."""
     _exist(keypoints)
