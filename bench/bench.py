@@ -68,9 +68,9 @@ from pipeline.io.atomic import atomic_output
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
 from pipeline.model.apkm import fit_apkm, keypoint_differences
-from pipeline.model.batched_mixture import fit_mixtures
 from pipeline.model.learning import Learner, LearningConfig, Prepared, prepare, scenario_order
 from pipeline.model.mixture import Mixture, MixtureConfig, fit_each
+from pipeline.model.mixture.batched import fit_mixtures
 from pipeline.model.scoring import score, truth_closure
 from pipeline.model.timebase import NS_PER_S
 from pipeline.model.truth import Truth, normalise

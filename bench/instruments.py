@@ -23,10 +23,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.model import learning
-from pipeline.model.batched_mixture import SweepFits, fit_sweeps
 from pipeline.model.fuzzy import allen_degrees_of
 from pipeline.model.inference import assign_sttcs, find_subtasks
 from pipeline.model.mixture import Mixture, MixtureConfig
+from pipeline.model.mixture.batched import SweepFits, fit_sweeps
 
 __all__ = ["Stopwatch", "TimedMap", "instrumented", "patched", "peak_kib", "plan_of"]
 
@@ -101,7 +101,7 @@ def patched(module: ModuleType, **replacements: Callable[..., object]) -> Iterat
 
 
 def plan_of(before: SweepFits | None, after: SweepFits | None) -> str:
-    """How :func:`~pipeline.model.batched_mixture.fit_sweeps` fitted a set, from its fits.
+    """How :func:`~pipeline.model.mixture.batched.fit_sweeps` fitted a set, from its fits.
 
     ``before`` is what the set's fit started from (``None``: no warm start), ``after``
     what it returned (``None``: a set of one value, which needs no EM).

@@ -347,7 +347,7 @@ def fit_apkm(  # noqa: PLR0913 - the four parallel columns of the observations
 
     ``fitter`` fits a batch of sample sets at once: scikit-learn one set after the other
     (:func:`~pipeline.model.mixture.fit_each`, the reference) or the batched EM of
-    :mod:`pipeline.model.batched_mixture`. Pairs go to it in chunks of a fixed size, so
+    :mod:`pipeline.model.mixture.batched`. Pairs go to it in chunks of a fixed size, so
     that a batched fitter gains while ``on_pair`` (called after each pair, in the
     caller's process) still shows progress. ``map`` runs the chunks, here by default, or
     in parallel (:func:`pipeline.stages.parallel.parallel_map`; ``fitter`` must then

@@ -13,10 +13,10 @@ before, so :class:`Learner` keeps what a new demonstration does not change:
   (:func:`prepare`), and a pair's sample sets grow by the new demonstration's block;
 - a pair the new demonstration does not hold keeps its mixtures and its degrees;
 - the GMMs of a pair that grew start their EM from the previous step's fits
-  (:func:`~pipeline.model.batched_mixture.fit_sweeps`, warm starts), unless
+  (:func:`~pipeline.model.mixture.batched.fit_sweeps`, warm starts), unless
   ``warm_start`` is off or a reference fitter (scikit-learn) is chosen, which fits
   every set cold as ``ttm-pipe fit`` does; with numba installed, in the compiled
-  kernels of :mod:`~pipeline.model.em_kernel` (a scenario runs long enough to repay
+  kernels of :mod:`~pipeline.model.mixture.kernel` (a scenario runs long enough to repay
   their load).
 
 Every step's inference is the one of :func:`~pipeline.model.inference.infer_constraints`
@@ -34,10 +34,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.defaults import METHODS
-from pipeline.model import em_kernel
 from pipeline.model.allen import KEYPOINTS, RELATIONS, Keypoints, Relation
 from pipeline.model.apkm import PairModel, keypoint_differences
-from pipeline.model.batched_mixture import SweepFits, fit_sweeps
 from pipeline.model.constraints import Method, PairDegrees, TaskConstraints
 from pipeline.model.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
 from pipeline.model.inference import (
@@ -48,6 +46,8 @@ from pipeline.model.inference import (
     relation_counts_of,
 )
 from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig
+from pipeline.model.mixture import kernel as em_kernel
+from pipeline.model.mixture.batched import SweepFits, fit_sweeps
 from pipeline.model.scoring import Score, closure_of, score
 from pipeline.model.truth import Truth
 

@@ -24,8 +24,8 @@ from pipeline.io.inputs import input_ref
 from pipeline.io.keypoints import read_keypoints
 from pipeline.limits import MAX_ACTIONS, MAX_SAMPLES_PER_PAIR, MAX_TOTAL_SAMPLES
 from pipeline.model.apkm import APKM, Mapper, fit_apkm, pair_count
-from pipeline.model.batched_mixture import fit_mixtures
 from pipeline.model.mixture import DEFAULT_MIN_STD, BatchFitter, MixtureConfig, fit_each
+from pipeline.model.mixture.batched import fit_mixtures
 from pipeline.model.occurrences import NameClashError, Repeat, occurrence_ids, repeats
 from pipeline.model.timebase import NS_PER_S, label_resolution
 from pipeline.stages.parallel import default_jobs, parallel_map
@@ -61,7 +61,7 @@ class FitOptions:
         max_components: Largest number of GMM components tried.
         seed: Seed of the GMM initialisation (scikit-learn's k-means).
         fitter: ``batched`` (numpy EM over all sets at once,
-            :mod:`pipeline.model.batched_mixture`, the default) or ``sklearn`` (the
+            :mod:`pipeline.model.mixture.batched`, the default) or ``sklearn`` (the
             reference).
         occurrences: Learn an action that occurs more than once on a hand of a
             demonstration as its occurrences, ``action #1``, ``action #2``, ...

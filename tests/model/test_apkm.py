@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 from pipeline.model.allen import KEYPOINTS
 from pipeline.model.apkm import APKM, Mapper, fit_apkm, keypoint_differences
-from pipeline.model.batched_mixture import fit_mixtures
+from pipeline.model.mixture.batched import fit_mixtures
 
 T = TypeVar("T")
 R = TypeVar("R")

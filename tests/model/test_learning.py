@@ -11,7 +11,6 @@ from pipeline.io.taskspec import read_task_spec
 from pipeline.io.truth import read_truth
 from pipeline.model.allen import KEYPOINTS
 from pipeline.model.apkm import fit_apkm
-from pipeline.model.batched_mixture import fit_mixtures, fit_sweeps
 from pipeline.model.inference import infer_constraints
 from pipeline.model.learning import (
     Learner,
@@ -22,6 +21,7 @@ from pipeline.model.learning import (
     scenario_order,
 )
 from pipeline.model.mixture import MixtureConfig, bic, fit_each
+from pipeline.model.mixture.batched import fit_mixtures, fit_sweeps
 from pipeline.model.planner import sample_demonstrations
 from pipeline.model.timebase import NS_PER_S
 

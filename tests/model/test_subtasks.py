@@ -18,9 +18,9 @@ from hypothesis import strategies as st
 
 from pipeline.model.allen import RELATIONS, Relation
 from pipeline.model.apkm import fit_apkm
-from pipeline.model.batched_mixture import fit_mixtures
 from pipeline.model.constraints import Method
 from pipeline.model.inference import infer_constraints
+from pipeline.model.mixture.batched import fit_mixtures
 from pipeline.model.subtasks import (
     Merge,
     find_partition,

@@ -1,4 +1,4 @@
-"""numba kernels of :mod:`pipeline.model.em_kernel` (imports numba: import lazily).
+"""numba kernels of :mod:`pipeline.model.mixture.kernel` (imports numba: import lazily).
 
 Module-level functions, so that numba's on-disk cache (``cache=True``) finds them again
 in the next process instead of compiling them anew.
@@ -13,7 +13,7 @@ import math
 import numba
 import numpy as np
 
-# As in batched_mixture: the clip of log densities, the density below which a sample
+# As in mixture.em: the clip of log densities, the density below which a sample
 # is redone in log space, sklearn's epsilon on responsibility sums.
 LOG_FLOOR = -600.0
 FLOOR_DENSITY = math.exp(LOG_FLOOR)
@@ -201,7 +201,7 @@ def log_likelihoods(values, counts, distinct, rows, w, m, v):
 
 @numba.njit(cache=True, nogil=True)
 def partitions(atoms, p0, p1, p2, last, max_k, floor):
-    # The dynamic programme of batched_mixture._dp_partitions, set by set: for both
+    # The dynamic programme of mixture._dp_partitions, set by set: for both
     # run costs (k-means, classification likelihood) and k = 1 .. max_k, the best
     # partition of each set's atoms into k runs, as (2, max_k, S, max_k + 1) values of
     # ``atoms`` (k + 1 boundaries in row k - 1). Ties go to the smaller split, as argmin.
@@ -253,7 +253,7 @@ def partitions(atoms, p0, p1, p2, last, max_k, floor):
 
 @numba.njit(cache=True, nogil=True)
 def lloyd(values, distinct, p0, p1, bounds, max_iter):
-    # batched_mixture._lloyd set by set: Lloyd's iterations on run partitions (M, k + 1)
+    # mixture._lloyd set by set: Lloyd's iterations on run partitions (M, k + 1)
     # of the sorted values until no boundary moves (or max_iter).
     models, edges = bounds.shape
     k = edges - 1

@@ -1,6 +1,6 @@
 """Compiled EM for the batched fitter: one model at a time, fused E- and M-steps.
 
-:mod:`pipeline.model.batched_mixture` runs EM as numpy passes over models x components
+:mod:`pipeline.model.mixture.batched` runs EM as numpy passes over models x components
 x values. Most of that time goes to ``exp`` (scalar in numpy on CPUs without AVX-512)
 and to the temporaries and per-call overhead of small batches. Here the same EM is a
 loop compiled by numba: each model's E-step, responsibilities and M-step moments in one
@@ -46,13 +46,13 @@ def available() -> bool:
 def _compiled() -> dict[str, Any]:
     """The compiled kernels, loaded from numba's cache (or compiled) on first use."""
     if not _kernels:
-        from pipeline.model import _em_numba  # noqa: PLC0415 - lazy: numba's import is slow
+        from pipeline.model.mixture import _numba  # noqa: PLC0415 - lazy: numba's import is slow
 
         _kernels.update(
-            em=_em_numba.em,
-            log_likelihoods=_em_numba.log_likelihoods,
-            partitions=_em_numba.partitions,
-            lloyd=_em_numba.lloyd,
+            em=_numba.em,
+            log_likelihoods=_numba.log_likelihoods,
+            partitions=_numba.partitions,
+            lloyd=_numba.lloyd,
         )
     return _kernels
 
@@ -69,7 +69,7 @@ def em(  # noqa: PLR0913, PLR0917 - the arrays of a batch, and EM's three parame
     floor: float,
     race: int,
 ) -> tuple[tuple[FloatArray, FloatArray, FloatArray], FloatArray, BoolArray]:
-    """EM on the models ``rows`` of a group, as ``batched_mixture._em``.
+    """EM on the models ``rows`` of a group, as ``mixture._em``.
 
     Args:
         values: (S, L) each set's centred distinct values, ascending.
@@ -129,7 +129,7 @@ def partitions(
     max_k: int,
     floor: float,
 ) -> IntArray:
-    """The dynamic programme of ``batched_mixture._dp_partitions``, compiled.
+    """The dynamic programme of ``mixture._dp_partitions``, compiled.
 
     Args:
         atoms: (S, A + 1) each set's atom boundaries (indices of its distinct values).
@@ -160,7 +160,7 @@ def lloyd(
     bounds: IntArray,
     max_iter: int,
 ) -> IntArray:
-    """``batched_mixture._lloyd`` compiled: Lloyd's iterations on run partitions.
+    """``mixture._lloyd`` compiled: Lloyd's iterations on run partitions.
 
     Args:
         values: (M, L) each model's set's centred distinct values, ascending.
