@@ -34,10 +34,7 @@ def read_tagged_table(  # noqa: PLR0913 - the contract's four facts, and the byt
     """
     if data is None and not path.is_file():
         raise InputError(path, "no such file")
-    try:
-        table = pq.read_table(path if data is None else pa.BufferReader(data))
-    except (pa.ArrowException, OSError) as err:
-        raise InputError(path, f"not a readable Parquet file: {err}") from err
+    table = _read_parquet(path, data)
     metadata = table.schema.metadata or {}
     found = metadata.get(b"ttm.schema", b"").decode(errors="replace")
     if found != tag:
@@ -48,3 +45,26 @@ def read_tagged_table(  # noqa: PLR0913 - the contract's four facts, and the byt
         msg = f"columns do not match {contract}: {table.schema.remove_metadata()}"
         raise InputError(path, msg)
     return table
+
+
+def _read_parquet(path: Path, data: bytes | None) -> pa.Table:
+    """The table in ``path`` (or in ``data``, its bytes), read as one file.
+
+    ``pq.ParquetFile`` rather than ``pq.read_table``: the latter goes through
+    ``pyarrow.dataset``, which imports pandas (a third of a second, 45 MiB) for a
+    command such as ``fit`` that has no other use for it. A file it cannot read is
+    tried with ``pq.read_table`` too, so that the message stays that reader's (it names
+    the file), and a file only ``pq.read_table`` can read is still read.
+
+    Raises:
+        InputError: Neither can read it.
+    """
+    try:
+        with pq.ParquetFile(path if data is None else pa.BufferReader(data)) as file:
+            return file.read()
+    except (pa.ArrowException, OSError):
+        pass
+    try:
+        return pq.read_table(path if data is None else pa.BufferReader(data))
+    except (pa.ArrowException, OSError) as err:
+        raise InputError(path, f"not a readable Parquet file: {err}") from err
