@@ -3,7 +3,9 @@
 The contract is ``schemas/keypoints.schema.json`` (columns, Arrow types, sort order and
 rules); this module builds the pyarrow schema from it and enforces the rules when the
 table is built from segments (:func:`check_segments`), when it is written and when it is
-read (:func:`table_violations`).
+read (:func:`keypoint_violations`). :func:`read_keypoints` gives a DataFrame;
+:func:`read_observations` gives the columns a model learns from without importing
+pandas, for ``ttm-pipe fit``.
 """
 
 from __future__ import annotations
@@ -13,19 +15,25 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
-import pandas as pd
+import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
+from numpy.typing import NDArray
 
 from pipeline.errors import InputError
 from pipeline.io.atomic import atomic_output
 from pipeline.io.contracts import load_json_contract
 from pipeline.io.messages import format_seconds
+from pipeline.io.observations import Coded, Observations, numpy_of
 from pipeline.io.records import Rejected, Segment
 from pipeline.io.tables import read_tagged_table
 from pipeline.model.actions import HANDS, action_id
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "INT64_MAX",
@@ -33,8 +41,11 @@ __all__ = [
     "InputDigest",
     "check_segments",
     "keypoint_schema",
+    "keypoint_violations",
     "keypoints_table",
+    "read_keypoint_table",
     "read_keypoints",
+    "read_observations",
     "table_violations",
     "write_keypoints",
 ]
@@ -183,41 +194,86 @@ def keypoints_table(
     return pa.table(columns, schema=keypoint_schema().with_metadata(metadata))
 
 
-def table_violations(frame: pd.DataFrame) -> list[tuple[int, str, str]]:
+def keypoint_violations(table: pa.Table) -> list[tuple[int, str, str]]:
     """Return (row, rule id, reason) for every rule of the contract a table breaks.
 
-    ``frame`` has the keypoint columns in file order; rows are 0-based. The checks are
-    vectorised so that reading a large table stays cheap.
+    ``table`` has the keypoint columns (by name; any string and integer types); rows
+    are 0-based, sorted, with rules by id within a row. The checks work on codes of the
+    string columns (:class:`~pipeline.io.observations.Coded`) and numpy arrays, so that
+    checking a large table stays cheap, and need no pandas. A table with a null breaks
+    no-nulls, on each row with one; the other rules are not checked then, as they are
+    not defined on nulls (a table with the keypoint schema holds none: Arrow and Parquet
+    refuse one in a column that is not nullable).
     """
     found: list[tuple[int, str, str]] = []
 
-    def report(mask: pd.Series[bool], rule: str, reason: str) -> None:
-        found.extend((int(row), rule, reason) for row in frame.index[mask.to_numpy()])
+    def report(mask: NDArray[np.bool_], rule: str, reason: str) -> None:
+        found.extend((row, rule, reason) for row in np.flatnonzero(mask).tolist())
 
-    report(frame.isna().any(axis=1), "no-nulls", "a column is null")
-    report(~frame["hand"].isin(HANDS), "known-hand", "hand is not 'left' or 'right'")
-    report(frame["verb"] == "", "verb-given", "empty verb")
-    expected = [action_id(v, o) for v, o in zip(frame["verb"], frame["object"], strict=True)]
-    report(
-        frame["action"] != pd.Series(expected, index=frame.index, dtype=object),
-        "action-id",
-        "action is not the id of (verb, object)",
+    rows = table.num_rows
+    nulls = np.zeros(rows, dtype=bool)
+    for column in table.columns:
+        if column.null_count:
+            nulls |= np.asarray(column.is_null().to_pylist(), dtype=bool)
+    if nulls.any():
+        report(nulls, "no-nulls", "a column is null")
+        return sorted(found)
+    if not rows:
+        return []
+    demo, hand, verb, obj, action = (
+        Coded.of_arrow(table[c]) for c in ("demo_id", "hand", "verb", "object", "action")
     )
-    report(frame["end_ns"] <= frame["start_ns"], "positive-duration", "end is not after start")
-    groups = frame.groupby(["demo_id", "hand"], sort=False)
-    # A fill value keeps int64: NaN would make the column float64, too coarse at epoch ns.
-    previous_end = groups["end_ns"].shift(1, fill_value=-INT64_MAX - 1)
-    report(frame["start_ns"] < previous_end, "no-overlap", "overlaps the previous observation")
-    report(frame["seq_idx"] != groups.cumcount(), "seq-idx", "seq_idx is not the rank by start")
+    seq_idx, start, end = (numpy_of(table[c]) for c in ("seq_idx", "start_ns", "end_ns"))
+    unknown = [code for code, name in enumerate(hand.names) if name not in HANDS]
+    report(np.isin(hand.codes, unknown), "known-hand", "hand is not 'left' or 'right'")
+    report(verb.codes == _code_of(verb, ""), "verb-given", "empty verb")
+    report(
+        _wrong_action_ids(verb, obj, action), "action-id", "action is not the id of (verb, object)"
+    )
+    report(end <= start, "positive-duration", "end is not after start")
+    # Each row's predecessor in its (demo, hand) in table order, as the rules read it.
+    group = demo.codes.astype(np.int64) * len(hand.names) + hand.codes
+    by_group = np.argsort(group, kind="stable")
+    first = np.ones(rows, dtype=bool)
+    first[1:] = group[by_group][1:] != group[by_group][:-1]
+    previous_end = np.empty(rows, dtype=np.int64)
+    previous_end[by_group[1:]] = end[by_group][:-1]
+    previous_end[by_group[first]] = -INT64_MAX - 1
+    report(start < previous_end, "no-overlap", "overlaps the previous observation")
+    position = np.arange(rows)
+    rank = np.empty(rows, dtype=np.int64)
+    rank[by_group] = position - np.maximum.accumulate(np.where(first, position, 0))
+    report(seq_idx != rank, "seq-idx", "seq_idx is not the rank by start")
     keys = _contract()["sort_by"]
-    ordered = frame.sort_values(keys, kind="stable").index
-    if not (ordered == frame.index).all():
-        report(
-            pd.Series(ordered != frame.index, index=frame.index),
-            "sorted",
-            "rows are not sorted by " + ", ".join(keys),
-        )
+    # Arrow's sort is stable, and orders strings by their UTF-8 bytes: by code point.
+    ordered = numpy_of(pc.sort_indices(table, sort_keys=[(k, "ascending") for k in keys]))
+    report(ordered != position, "sorted", "rows are not sorted by " + ", ".join(keys))
     return sorted(found)
+
+
+def _code_of(column: Coded, value: str) -> int:
+    """The code of ``value`` in ``column``, -1 (no row's) when no row holds it."""
+    return column.names.index(value) if value in column.names else -1
+
+
+def _wrong_action_ids(verb: Coded, obj: Coded, action: Coded) -> NDArray[np.bool_]:
+    """Rows whose action is not the id of their (verb, object), each triple checked once."""
+    codes = np.stack([verb.codes, obj.codes, action.codes], axis=1)
+    triples, triple_of = np.unique(codes, axis=0, return_inverse=True)
+    wrong = [
+        action.names[a] != action_id(verb.names[v], obj.names[o]) for v, o, a in triples.tolist()
+    ]
+    return np.asarray(wrong, dtype=bool)[triple_of.reshape(-1)]
+
+
+def table_violations(frame: pd.DataFrame) -> list[tuple[int, str, str]]:
+    """Return (row, rule id, reason) for every rule of the contract a DataFrame breaks.
+
+    ``frame`` has the keypoint columns; rows are 0-based positions. The rules are those
+    of :func:`keypoint_violations`, on the frame's columns as Arrow.
+    """
+    names = keypoint_schema().names
+    return keypoint_violations(pa.Table.from_pandas(frame[names], preserve_index=False))
 
 
 def write_keypoints(table: pa.Table, path: Path) -> None:
@@ -232,7 +288,7 @@ def write_keypoints(table: pa.Table, path: Path) -> None:
     if not table.schema.equals(keypoint_schema()):
         msg = f"keypoint table has schema {table.schema}, expected {keypoint_schema()}"
         raise ValueError(msg)
-    violations = table_violations(table.to_pandas())
+    violations = keypoint_violations(table)
     if violations:
         row, rule, reason = violations[0]
         msg = f"keypoint table breaks rule {rule} at row {row}: {reason}"
@@ -241,8 +297,8 @@ def write_keypoints(table: pa.Table, path: Path) -> None:
         pq.write_table(table, tmp, compression="zstd", write_statistics=True)
 
 
-def read_keypoints(path: Path | str) -> pd.DataFrame:
-    """Read and check a keypoint table; return it as a DataFrame in file order.
+def read_keypoint_table(path: Path | str) -> pa.Table:
+    """Read and check a keypoint table; return it as read, an Arrow table in file order.
 
     Raises:
         InputError: The file is missing, not Parquet, not a keypoint table of this
@@ -252,12 +308,41 @@ def read_keypoints(path: Path | str) -> pd.DataFrame:
     table = read_tagged_table(
         path, "keypoint", _schema_tag(), keypoint_schema(), str(KEYPOINTS_CONTRACT)
     )
-    frame = table.to_pandas()
-    violations = table_violations(frame)
+    violations = keypoint_violations(table)
     if violations:
         row, rule, reason = violations[0]
         raise InputError(path, f"breaks rule {rule}: {reason}", f"row {row}")
+    return table
+
+
+def read_keypoints(path: Path | str) -> pd.DataFrame:
+    """Read and check a keypoint table; return it as a DataFrame in file order.
+
+    The table's inputs and parameters (its metadata) are in the frame's ``attrs``, under
+    ``ttm.inputs`` and ``ttm.parameters``.
+
+    Raises:
+        InputError: As :func:`read_keypoint_table`.
+    """
+    table = read_keypoint_table(path)
+    frame = table.to_pandas()
     metadata = table.schema.metadata or {}
     frame.attrs["ttm.inputs"] = json.loads(metadata.get(b"ttm.inputs", b"[]"))
     frame.attrs["ttm.parameters"] = json.loads(metadata.get(b"ttm.parameters", b"{}"))
     return frame
+
+
+def read_observations(path: Path | str) -> Observations:
+    """Read and check a keypoint table; return the columns a model learns from.
+
+    What :func:`read_keypoints` reads, without pandas: for ``ttm-pipe fit``.
+
+    Raises:
+        InputError: As :func:`read_keypoint_table`.
+    """
+    observations = Observations.of_table(read_keypoint_table(path))
+    # The table is gone, but Arrow's pool (mimalloc) keeps its pages for Arrow's next
+    # allocations: 90 MiB of a table of 10,000 demonstrations, held through the fit's
+    # peak unless given back.
+    pa.default_memory_pool().release_unused()
+    return observations

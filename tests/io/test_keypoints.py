@@ -21,6 +21,7 @@ from pipeline.io.keypoints import (
     keypoint_schema,
     keypoints_table,
     read_keypoints,
+    read_observations,
     write_keypoints,
 )
 from pipeline.io.messages import DEFAULT_TOPIC
@@ -274,9 +275,12 @@ def test_read_keypoints_names_the_first_row_that_breaks_a_rule(
 ) -> None:
     change, row, reason = BROKEN_RULES[case]
     path = write_rows(tmp_path / "keypoints.parquet", good_table(demos), change)
-    with pytest.raises(InputError, match=f"^{re.escape(f'{path}: row {row}: {reason}')}") as err:
-        read_keypoints(path)
-    assert err.value.record == f"row {row}"
+    for read in (read_keypoints, read_observations):  # with pandas, and without (fit)
+        with pytest.raises(
+            InputError, match=f"^{re.escape(f'{path}: row {row}: {reason}')}"
+        ) as err:
+            read(path)
+        assert err.value.record == f"row {row}"
 
 
 def test_write_keypoints_refuses_a_table_that_breaks_a_rule(
