@@ -1,9 +1,11 @@
 """The fit stage: ``keypoints.parquet`` in, ``apkm.json`` out.
 
-:func:`fit_table` is the in-memory step (a keypoint DataFrame in, an APKM out) that
-both the stage and the Python API (:func:`pipeline.learn`) use;
-:func:`learning_observations` is the table a model learns from (the kept rows, with
-repeated actions numbered by occurrence when asked), for every stage that learns.
+:func:`fit_table` is the in-memory step (a keypoint DataFrame in, an APKM out) of the
+Python API (:func:`pipeline.learn`); :func:`fit` reads the table as
+:class:`~pipeline.io.observations.Observations` instead, without pandas, and both learn
+on those. :func:`learning_observations` is the table a model learns from (the kept
+rows, with repeated actions numbered by occurrence when asked), for every other stage
+that learns, as a DataFrame.
 """
 
 from __future__ import annotations
@@ -11,17 +13,17 @@ from __future__ import annotations
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
-import pandas as pd
 from numpy.typing import NDArray
 
 from pipeline.defaults import DEFAULT_IGNORE, Fitter
 from pipeline.errors import InputError, UsageError
 from pipeline.io.apkm import write_apkm
 from pipeline.io.inputs import input_ref
-from pipeline.io.keypoints import read_keypoints
+from pipeline.io.keypoints import INT64_MAX, read_observations
+from pipeline.io.observations import Coded, Observations
 from pipeline.limits import MAX_ACTIONS, MAX_SAMPLES_PER_PAIR, MAX_TOTAL_SAMPLES
 from pipeline.model.apkm import APKM, Mapper, fit_apkm, pair_count
 from pipeline.model.batched_mixture import fit_mixtures
@@ -30,6 +32,9 @@ from pipeline.model.occurrences import NameClashError, Repeat, occurrence_ids, r
 from pipeline.model.timebase import NS_PER_S, label_resolution
 from pipeline.stages.parallel import default_jobs, parallel_map
 from pipeline.stages.progress import progress_bar
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "DEFAULT_IGNORE",
@@ -153,6 +158,8 @@ def apply_occurrences(
         )
     except NameClashError as err:
         raise InputError(source, str(err)) from err
+    import pandas as pd  # noqa: PLC0415 - loaded with the table; fit runs without it
+
     numbered = table.copy()
     numbered["action"] = pd.Series(ids, index=table.index, dtype=object)
     return numbered
@@ -187,15 +194,21 @@ def check_fit_limits(table: pd.DataFrame, source: Path | str) -> None:
     Raises:
         InputError: Too many actions, or too many observation pairs (naming ``source``).
     """
-    counts = pd.crosstab(table["demo_id"], table["action"])
-    if counts.shape[1] > MAX_ACTIONS:
-        msg = f"{counts.shape[1]} actions to pair; the fit takes at most {MAX_ACTIONS}"
+    _check_limits(Coded.of_series(table["demo_id"]), Coded.of_series(table["action"]), source)
+
+
+def _check_limits(demo: Coded, action: Coded, source: Path | str) -> None:
+    """:func:`check_fit_limits` of the demo and action columns."""
+    if len(action.names) > MAX_ACTIONS:
+        msg = f"{len(action.names)} actions to pair; the fit takes at most {MAX_ACTIONS}"
         raise InputError(source, msg)
-    c = counts.to_numpy(np.int64)
+    cells = demo.codes.astype(np.int64) * len(action.names) + action.codes
+    c = np.bincount(cells, minlength=len(demo.names) * len(action.names))
+    c = c.reshape(len(demo.names), len(action.names)).astype(np.int64)
     pairs = np.triu(c.T @ c, k=1)
     if pairs.size and (most := int(pairs.max())) > MAX_SAMPLES_PER_PAIR:
         i, j = np.unravel_index(int(pairs.argmax()), pairs.shape)
-        a1, a2 = counts.columns[int(i)], counts.columns[int(j)]
+        a1, a2 = action.names[int(i)], action.names[int(j)]
         msg = (
             f"({a1!r}, {a2!r}) have {most} observation pairs; the fit takes at most "
             f"{MAX_SAMPLES_PER_PAIR} per action pair (an action labelled very often?)"
@@ -212,11 +225,37 @@ def resolution_of(table: pd.DataFrame) -> float:
     Times are taken from each demonstration's first start, as the model sees them
     (:func:`~pipeline.model.timebase.label_resolution`).
     """
-    origin = table.groupby("demo_id")["start_ns"].transform("min")
-    times = np.concatenate(
-        [(table[c] - origin).to_numpy(np.int64) for c in ("start_ns", "end_ns")]
-    )
-    return label_resolution(times)
+    demo, start, end = _times_of(table)
+    return _resolution(demo, start, end)
+
+
+def _resolution(demo: Coded, start_ns: NDArray[np.int64], end_ns: NDArray[np.int64]) -> float:
+    """:func:`resolution_of` of the demo, start and end columns."""
+    origin = _demo_origins(demo, start_ns)
+    return label_resolution(np.concatenate([start_ns - origin, end_ns - origin]))
+
+
+def _times_of(table: pd.DataFrame) -> tuple[Coded, NDArray[np.int64], NDArray[np.int64]]:
+    """The demo column of a keypoint DataFrame, coded, and its start and end (ns)."""
+    start, end = (table[c].to_numpy(np.int64) for c in ("start_ns", "end_ns"))
+    return Coded.of_series(table["demo_id"]), start, end
+
+
+def _demo_origins(demo: Coded, start_ns: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The first start (ns) of each row's demonstration."""
+    first = np.full(len(demo.names), INT64_MAX, dtype=np.int64)
+    np.minimum.at(first, demo.codes, start_ns)
+    return first[demo.codes]
+
+
+def _seconds(
+    demo: Coded, start_ns: NDArray[np.int64], end_ns: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Starts and ends (s) from each demonstration's first start, exact to the ns first."""
+    origin = _demo_origins(demo, start_ns)
+    start = ((start_ns - origin) / NS_PER_S).astype(np.float64)
+    end = ((end_ns - origin) / NS_PER_S).astype(np.float64)
+    return start, end
 
 
 def observation_columns(
@@ -232,9 +271,8 @@ def observation_columns(
         The columns of :func:`~pipeline.model.apkm.keypoint_differences`: ``(n,)`` each,
         times in seconds.
     """
-    origin = table.groupby("demo_id")["start_ns"].transform("min")
-    start = ((table["start_ns"] - origin).to_numpy(np.int64) / NS_PER_S).astype(np.float64)
-    end = ((table["end_ns"] - origin).to_numpy(np.int64) / NS_PER_S).astype(np.float64)
+    demo, start_ns, end_ns = _times_of(table)
+    start, end = _seconds(demo, start_ns, end_ns)
     return table["demo_id"].astype(str).tolist(), table["action"].astype(str).tolist(), start, end
 
 
@@ -264,9 +302,9 @@ def fit_table(  # noqa: PLR0913 - keyword-only execution settings
     options = options or FitOptions()
     _check(options)
     mapper = parallel_map(default_fit_jobs(options) if jobs is None else jobs, scheduler)
-    kept = learning_observations(
-        table, options.ignore, occurrences=options.occurrences, source=source
-    )
+    kept = _kept(Observations.of_frame(table), options.ignore)
+    if options.occurrences:
+        kept = _numbered(kept, source)
     return _fit_table(kept, options, on_pair, source, mapper)
 
 
@@ -280,16 +318,51 @@ def default_fit_jobs(options: FitOptions) -> int:
     return default_jobs() if options.fitter == "sklearn" else 1
 
 
+def _kept(table: Observations, ignore: Sequence[str]) -> Observations:
+    """:func:`kept_observations` of observations."""
+    ignored = set(ignore)
+    verb = np.isin(table.verb.codes, [i for i, v in enumerate(table.verb.names) if v in ignored])
+    action = [i for i, a in enumerate(table.action.names) if a in ignored]
+    return table.take(~(verb | np.isin(table.action.codes, action)))
+
+
+def _repeats(table: Observations) -> tuple[Repeat, ...]:
+    """:func:`table_repeats` of observations."""
+    return repeats(table.demo.strings(), table.hand.strings(), table.action.strings())
+
+
+def _numbered(
+    table: Observations, source: Path | str, repeated: Collection[str] | None = None
+) -> Observations:
+    """:func:`apply_occurrences` of observations.
+
+    Raises:
+        InputError: An occurrence's id is already the label of another action.
+    """
+    try:
+        ids = occurrence_ids(
+            table.demo.strings(),
+            table.hand.strings(),
+            table.action.strings(),
+            table.start_ns.tolist(),
+            table.end_ns.tolist(),
+            repeated=repeated,
+        )
+    except NameClashError as err:
+        raise InputError(source, str(err)) from err
+    return table.with_actions(Coded.of_strings(ids))
+
+
 def _fit_table(
-    kept: pd.DataFrame,
+    kept: Observations,
     options: FitOptions,
     on_pair: Callable[[], None] | None,
     source: Path | str,
     mapper: Mapper,
 ) -> APKM:
     _check(options)
-    check_fit_limits(kept, source)
-    actions = kept["action"].nunique()
+    _check_limits(kept.demo, kept.action, source)
+    actions = len(kept.action.names)
     if actions < 2:  # noqa: PLR2004 - a pair needs two actions
         msg = (
             f"{actions} action(s) left after ignoring {', '.join(options.ignore) or 'none'}; "
@@ -297,18 +370,20 @@ def _fit_table(
         )
         raise InputError(source, msg)
     apkm = fit_apkm(
-        *observation_columns(kept),
+        kept.demo.strings(),
+        kept.action.strings(),
+        *_seconds(kept.demo, kept.start_ns, kept.end_ns),
         config=options.mixture_config(),
         fitter=FITTERS[options.fitter],
         on_pair=on_pair,
         map=mapper,
-        hand=kept["hand"].astype(str).tolist(),
+        hand=kept.hand.strings(),
     )
     parameters = {
         "mixture": options.mixture_config(),
         "ignore": list(options.ignore),
         "fitter": options.fitter,
-        "resolution": resolution_of(kept),
+        "resolution": _resolution(kept.demo, kept.start_ns, kept.end_ns),
     }
     if options.occurrences:  # absent otherwise, as in files written before the option
         parameters["occurrences"] = True
@@ -340,15 +415,16 @@ def fit(  # noqa: PLR0913 - keyword-only execution settings
     _check(options)
     mapper = parallel_map(default_fit_jobs(options) if jobs is None else jobs, scheduler)
     keypoints, output = Path(keypoints), Path(output)
-    table = read_keypoints(keypoints)
-    found = table_repeats(kept_observations(table, options.ignore))
-    kept = learning_observations(
-        table, options.ignore, occurrences=options.occurrences, source=keypoints
-    )
+    table = read_observations(keypoints)
+    demos = len(table.demo.names)
+    kept = _kept(table, options.ignore)
+    del table  # the whole table is not needed while the fit holds its samples
+    found = _repeats(kept)
+    if options.occurrences:
+        kept = _numbered(kept, keypoints, {r.action for r in found})
     with progress_bar() as progress:
-        total = pair_count(kept["action"])
+        total = pair_count(kept.action.names)
         task = progress.add_task("fit", total=total, visible=show_progress)
         apkm = _fit_table(kept, options, lambda: progress.advance(task), keypoints, mapper)
     write_apkm(apkm, output, input_ref(keypoints, output))
-    demos = int(table["demo_id"].nunique())
     return FitResult(output, len(apkm.actions), len(apkm.pairs), demos, found)

@@ -20,11 +20,21 @@ import pytest
 from conftest import S, error_line
 from typer.testing import Result
 
+from pipeline.io.apkm import write_apkm
+from pipeline.io.inputs import input_ref
+from pipeline.io.keypoints import read_keypoints
 from pipeline.io.writers import write_csv
 from pipeline.model.actions import Observation
 from pipeline.model.timebase import frame_to_ns
 from pipeline.stages.extract import extract
-from pipeline.stages.fit import fit, resolution_of
+from pipeline.stages.fit import (
+    FitOptions,
+    fit,
+    fit_table,
+    kept_observations,
+    resolution_of,
+    table_repeats,
+)
 
 Cli = Callable[..., Result]
 
@@ -151,3 +161,45 @@ def test_labels_on_no_frame_grid_have_no_resolution() -> None:
         end_ns=[frame_to_ns(f, 25) for f in (20, 51, 9)],
     )
     assert resolution_of(on_frames) == 1 / 25
+
+
+@pytest.fixture(scope="module")
+def repeated(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The fourteen actions, with the left hand reaching for the box again at the end."""
+    folder = tmp_path_factory.mktemp("repeated")
+    observations = []
+    for i, drift in enumerate((0.0, 0.07, -0.05)):
+        demo = demonstration(i, drift)
+        last = demo[len(VERBS) - 1]
+        again = round(0.5 * S) + last.end_ns
+        observations += [
+            *demo,
+            Observation(last.demo_id, "left", "reach", "box", again, again + S),
+        ]
+    write_csv(folder / "labels.csv", observations)
+    extract([folder / "labels.csv"], folder / "keypoints.parquet", show_progress=False)
+    return folder / "keypoints.parquet"
+
+
+@pytest.mark.parametrize(
+    ("options", "actions"),
+    [
+        (FitOptions(), 14),
+        (FitOptions(ignore=("carry", "release lid")), 11),  # carry box, carry lid, release lid
+        (FitOptions(occurrences=True), 15),  # reach box #1 and #2
+    ],
+    ids=["default", "ignore", "occurrences"],
+)
+def test_fit_learns_from_the_file_what_fit_table_learns_from_its_dataframe(
+    repeated: Path, tmp_path: Path, options: FitOptions, actions: int
+) -> None:
+    """``fit`` reads the table without pandas; the Python API passes a DataFrame."""
+    staged, api = tmp_path / "staged" / "apkm.json", tmp_path / "api" / "apkm.json"
+    result = fit(repeated, staged, options, jobs=1, show_progress=False)
+    table = read_keypoints(repeated)
+    write_apkm(fit_table(table, options, jobs=1), api, input_ref(repeated, api))
+    for name in ("apkm.json", "apkm.samples.parquet"):
+        assert staged.with_name(name).read_bytes() == api.with_name(name).read_bytes()
+    assert (result.demos, result.actions) == (3, actions)
+    assert result.repeats == table_repeats(kept_observations(table, options.ignore))
+    assert [(r.action, r.most, r.demos) for r in result.repeats] == [("reach box", 2, 3)]
