@@ -14,6 +14,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import pouring_demo
+
+from pipeline.io.writers import write_csv
+from pipeline.stages.extract import extract
 
 HEAVY = ("numpy", "pandas", "pyarrow", "sklearn", "scipy", "matplotlib", "rosbags", "mcap")
 
@@ -86,6 +90,24 @@ def test_a_command_given_a_file_imports_its_stage(tmp_path: Path) -> None:
     found, done = _heavy_imports("import pipeline; pipeline.learn")
     assert done.returncode == 0, done.stderr
     assert {"numpy", "pandas"} <= set(found)
+
+
+def test_fit_reads_learns_and_writes_without_pandas(tmp_path: Path) -> None:
+    """pandas (a third of a second, 45 MiB) is for the stages that use DataFrames."""
+    found, done = _heavy_imports("import pipeline.stages.fit")
+    assert done.returncode == 0, done.stderr
+    assert "pandas" not in found
+    write_csv(tmp_path / "labels.csv", pouring_demo("d1") + pouring_demo("d2", 10**9))
+    table = tmp_path / "keypoints.parquet"
+    extract([tmp_path / "labels.csv"], table, show_progress=False)
+    out = tmp_path / "apkm.json"
+    found, done = _heavy_imports(
+        "from pipeline.cli import main; main()", "fit", str(table), "-o", str(out)
+    )
+    assert done.returncode == 0, done.stderr
+    assert out.is_file()
+    assert {"numpy", "pyarrow"} <= set(found)
+    assert "pandas" not in found
 
 
 def test_the_package_names_resolve_on_first_use() -> None:

@@ -164,22 +164,47 @@ def _groups(pairs: Sequence[PairModel]) -> list[list[PairModel]]:
     return groups
 
 
-def _samples_table(pairs: Sequence[PairModel], names: Sequence[str]) -> pa.Table:
-    """One row per observation pair of ``pairs``, pair by pair, ids of ``names``."""
+def _samples_table(
+    pairs: Sequence[PairModel], names: Sequence[str]
+) -> tuple[pa.Table, dict[Keypoints, NDArray[np.float64]]]:
+    """One row per observation pair of ``pairs``, pair by pair, ids of ``names``.
+
+    Returns:
+        The table, and its four sample columns as numpy arrays (the same memory).
+    """
     index = {a: i for i, a in enumerate(names)}
     counts = np.array([p.n for p in pairs], dtype=np.int64)
-    dictionary = pa.array(names, pa.string())
+    dictionary = _strings(names)
     columns: dict[str, pa.Array[Any]] = {}
     for side in _PAIR_COLUMNS:
         codes = np.repeat(np.array([index[getattr(p, side)] for p in pairs], np.int32), counts)
-        columns[side] = pa.DictionaryArray.from_arrays(pa.array(codes, pa.int32()), dictionary)
+        columns[side] = pa.DictionaryArray.from_arrays(_view(codes, pa.int32()), dictionary)
+    rounded: dict[Keypoints, NDArray[np.float64]] = {}
     for k in KEYPOINTS:
         sets = [np.asarray(p.samples[k], dtype=np.float64) for p in pairs]
         column = np.concatenate(sets) if sets else np.zeros(0)
         np.round(column, NS_DECIMALS, out=column)  # in place: no second copy
-        columns[k] = pa.array(column, pa.float64())
+        rounded[k] = column
+        columns[k] = _view(column, pa.float64())
     schema = samples_schema().with_metadata({"ttm.schema": _samples_tag()})
-    return pa.table(columns, schema=schema)
+    return pa.table(columns, schema=schema), rounded
+
+
+# pa.array(values) asks pandas whether values is one of its arrays, importing it (a third
+# of a second) into a fit that has no other use for it: the arrays are built from buffers.
+def _view(values: NDArray[Any], arrow_type: pa.DataType) -> pa.Array[Any]:
+    """The Arrow array of ``values`` (no nulls, of ``arrow_type``'s layout), as a view."""
+    data = pa.py_buffer(np.ascontiguousarray(values).data)
+    return pa.Array.from_buffers(arrow_type, len(values), [None, data])
+
+
+def _strings(strings: Sequence[str]) -> pa.Array[Any]:
+    """The Arrow string array of ``strings``."""
+    encoded = [s.encode("utf-8") for s in strings]
+    offsets = np.zeros(len(encoded) + 1, dtype=np.int32)
+    np.cumsum([len(e) for e in encoded], out=offsets[1:])
+    buffers = [None, pa.py_buffer(offsets.data), pa.py_buffer(b"".join(encoded))]
+    return pa.Array.from_buffers(pa.string(), len(encoded), buffers)
 
 
 def _write_samples(pairs: Sequence[PairModel], path: Path) -> list[dict[str, Any]]:
@@ -193,10 +218,9 @@ def _write_samples(pairs: Sequence[PairModel], path: Path) -> list[dict[str, Any
     documents = []
     with pq.ParquetWriter(path, schema, compression="zstd") as writer:
         for group in _groups(pairs):
-            table = _samples_table(group, names)
+            table, written = _samples_table(group, names)
             writer.write_table(table, row_group_size=table.num_rows)
             offsets = np.concatenate([[0], np.cumsum([p.n for p in group], dtype=np.int64)])
-            written = {k: table.column(k).to_numpy() for k in KEYPOINTS}
             documents += [
                 _pair_document(p, {k: written[k][offsets[i] : offsets[i + 1]] for k in KEYPOINTS})
                 for i, p in enumerate(group)
