@@ -26,7 +26,7 @@ __all__ = ["Coded", "Observations", "numpy_of"]
 
 
 def numpy_of(column: pa.Array[Any] | pa.ChunkedArray[Any]) -> NDArray[Any]:
-    """An integer Arrow column without nulls as a numpy array (a view when one chunk).
+    """An integer Arrow column without nulls as numpy: a read-only view when one chunk.
 
     Arrow's own ``to_numpy`` goes through its pandas conversion, which imports pandas
     (a third of a second) even for an integer array; the data buffer needs no pandas.
