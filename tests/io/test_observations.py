@@ -79,7 +79,7 @@ TIMES = st.sampled_from([-(2**63), -5, 0, 1, 2, 3, 10, 1_700_000_000_000_000_001
 @st.composite
 def rows(draw: st.DrawFn) -> list[dict[str, Any]]:
     """Rows of a keypoint table, of any validity: often sorted and numbered, as written."""
-    found = []
+    found: list[dict[str, Any]] = []
     for _ in range(draw(st.integers(0, 12))):
         verb = draw(st.sampled_from(["", "lift", "hold", "Über"]))
         obj = draw(st.sampled_from(["", "cup", "zebra", "été"]))
@@ -109,7 +109,7 @@ def rows(draw: st.DrawFn) -> list[dict[str, Any]]:
     if draw(st.booleans()):
         rank: dict[tuple[str, str], int] = {}
         for r in found:
-            key = (r["demo_id"], r["hand"])
+            key = (str(r["demo_id"]), str(r["hand"]))
             r["seq_idx"] = rank[key] = rank.get(key, -1) + 1
     return found
 
