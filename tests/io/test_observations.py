@@ -103,7 +103,8 @@ def rows(draw: st.DrawFn) -> list[dict[str, Any]]:
         found.append(copy)
     if draw(st.booleans()):
         found.sort(key=lambda r: tuple(r[k] for k in SORT_KEYS))
-    if found and draw(st.booleans()):  # one swap: a table out of order in one place
+    swap = draw(st.booleans())
+    if found and swap:  # one swap: a table out of order in one place
         i, j = draw(st.integers(0, len(found) - 1)), draw(st.integers(0, len(found) - 1))
         found[i], found[j] = found[j], found[i]
     if draw(st.booleans()):
