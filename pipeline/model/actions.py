@@ -1,4 +1,4 @@
-"""Actions and hands: the vocabulary of a demonstration (DESIGN.md, "Data model").
+"""Actions and hands: the vocabulary of a demonstration (docs/design.md, "Data model").
 
 An action is a (verb, object) pair; a demonstration holds one sequence of action
 observations per hand.

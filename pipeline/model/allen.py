@@ -3,7 +3,7 @@
 An Allen relation between intervals a1 = [s1, e1] and a2 = [s2, e2] is a conjunction of
 four time point relations, one on each keypoint difference of the ordered pair (a1, a2):
 ``ss = s1 - s2``, ``se = s1 - e2``, ``es = e1 - s2``, ``ee = e1 - e2`` (the paper's
-Table II, ``tab:allen-original``, section "Fundamentals"; DESIGN.md, "Fit"). Times are
+Table II, ``tab:allen-original``, section "Fundamentals"; docs/design.md, "Fit"). Times are
 in one unit throughout (seconds in the pipeline), and so is the equality margin ``eps``.
 
 Relation sets are 13-bit masks (bit i is ``RELATIONS[i]``) so that path consistency can
@@ -81,7 +81,7 @@ _FLIP: Final[dict[PointRelation, PointRelation]] = {
 _MIRROR: Final[dict[Keypoints, Keypoints]] = {"ss": "ss", "se": "es", "es": "se", "ee": "ee"}
 
 # Table II row by row: the conditions on (ss, se, es, ee) and, apart, the black ones.
-# The grey ones follow from s < e of both intervals; the fuzzy relations (DESIGN.md,
+# The grey ones follow from s < e of both intervals; the fuzzy relations (docs/design.md,
 # "Infer" step 2) need all four, the SSTTCs (step 5) only the black, necessary ones.
 _BASE: Final[dict[Relation, tuple[tuple[PointRelation, ...], tuple[Keypoints, ...]]]] = {
     "before": (("before", "before", "before", "before"), ("es",)),
@@ -119,7 +119,7 @@ def converse(r: Relation) -> Relation:
 def mirror(k: Keypoints) -> Keypoints:
     """Return the keypoints of (a1, a2) that ``k`` of (a2, a1) negates.
 
-    The APKM of (a2, a1) is (-ss, -es, -se, -ee) of (a1, a2) (DESIGN.md, "Fit"):
+    The APKM of (a2, a1) is (-ss, -es, -se, -ee) of (a1, a2) (docs/design.md, "Fit"):
     ``s2 - e1 = -(e1 - s2)``, so se and es swap, ss and ee stay.
 
     >>> mirror("se"), mirror("ee")

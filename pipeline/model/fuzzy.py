@@ -3,7 +3,7 @@
 The paper (section "Estimating Degrees of Memberships to Temporal Relations") turns
 each GMM of keypoint differences ``d = t1 - t2`` into degrees of membership to the three
 time point relations, and the four GMMs of an action pair into degrees of membership to
-the 13 Allen relations (DESIGN.md, "Infer", steps 1 and 2).
+the 13 Allen relations (docs/design.md, "Infer", steps 1 and 2).
 
 **Point relations.** The degree of ``before`` is the mixture's mass below ``-eps``,
 that of ``after`` its mass above ``eps``, and ``equals`` is what lies between. The

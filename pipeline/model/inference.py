@@ -1,7 +1,7 @@
 """Inferring symbolic and subsymbolic temporal task constraints from an APKM.
 
 The paper's sections "Inferring Symbolic Temporal Task Constraints" and "Inferring
-Subsymbolic Temporal Task Constraints", with DESIGN.md ("Infer", "Baseline") fixing
+Subsymbolic Temporal Task Constraints", with docs/design.md ("Infer", "Baseline") fixing
 what the paper leaves to its earlier work:
 
 1. **Degrees** of every co-occurring action pair to the 13 Allen relations: fuzzy ones
@@ -102,7 +102,7 @@ def _check_fraction(name: str, value: float) -> None:
 def symbolic_degrees(pair: PairModel, eps: float = DEFAULT_EPSILON) -> dict[Relation, float]:
     """Return the relative frequency of each crisp Allen relation over observation pairs.
 
-    The pure-symbolic baseline (DESIGN.md, "Baseline"): row i of the aligned samples is
+    The pure-symbolic baseline (docs/design.md, "Baseline"): row i of the aligned samples is
     one observation pair; its relation is the one whose four point conditions hold for
     (ss, se, es, ee) of the row with equality margin ``eps`` (as
     :func:`~pipeline.model.allen.classify` decides). Rows that match no relation (an
@@ -345,7 +345,7 @@ def _candidates(degrees: Sequence[PairDegrees], tau: float) -> list[STTC]:
 def assign_sttcs(
     degrees: Sequence[PairDegrees], tau: float = DEFAULT_TAU
 ) -> tuple[tuple[STTC, ...], tuple[Dropped, ...]]:
-    """Choose a contradiction-free set of STTCs greedily by degree (DESIGN.md, step 3).
+    """Choose a contradiction-free set of STTCs greedily by degree (docs/design.md, "STTCs").
 
     Each pair's best relation (the first in ``RELATIONS`` order among equal degrees) is a
     candidate when its degree is positive and at least ``tau``. Candidates are taken by
@@ -541,7 +541,7 @@ def infer_constraints(
     tau: float = DEFAULT_TAU,
     method: Method = "apkm",
 ) -> TaskConstraints:
-    """Infer the temporal task model of an APKM (steps 1-5 of DESIGN.md, "Infer").
+    """Infer the temporal task model of an APKM (steps 1-5 of docs/design.md, "Infer").
 
     Args:
         apkm: The fitted APKM.

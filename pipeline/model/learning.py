@@ -3,7 +3,7 @@
 The paper evaluates how fast each method learns: a scenario is a random order of D
 demonstrations of a dataset, added one by one; after each, the model of those seen so
 far is fitted, its STTCs, subtasks and precedences inferred, and the result scored
-against the truth (DESIGN.md, "Learning scenarios"), for the APKM method and for the
+against the truth (docs/design.md, "Learning scenarios"), for the APKM method and for the
 pure-symbolic baseline.
 
 Refitting from scratch at every step would redo almost all the work of the step

@@ -1,4 +1,4 @@
-"""Scoring learned constraints against a ground truth (DESIGN.md, "Report and evaluation").
+"""Scoring learned constraints against a ground truth (docs/design.md, "Scoring").
 
 STTCs are compared as normalised triples ``(a1, relation, a2)`` with ``a1 < a2``
 (:func:`pipeline.model.truth.normalise`):
@@ -102,7 +102,7 @@ class Score:
 
     @property
     def correct_scenario(self) -> bool:
-        """DESIGN.md's "correct learning scenario": subtasks and precedences right."""
+        """docs/design.md, "Correct learning scenario": subtasks and precedences right."""
         return self.subtasks_correct and self.precedences_correct
 
     def verdict(self, a1: str, relation: Relation, a2: str) -> Verdict | None:

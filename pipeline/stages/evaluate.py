@@ -3,7 +3,7 @@
 A scenario is a seeded random order of D demonstrations of the dataset
 (:func:`~pipeline.model.learning.scenario_order`), added one by one; after each, both
 methods learn from the demonstrations seen so far and are scored against the truth
-(:func:`~pipeline.model.learning.run_scenario`, DESIGN.md "Learning scenarios"). The
+(:func:`~pipeline.model.learning.run_scenario`, docs/design.md, "Learning scenarios"). The
 scenarios are independent work items for :func:`~pipeline.stages.parallel.run_parallel`:
 worker processes here, or a Dask cluster.
 

@@ -100,7 +100,7 @@ def test_progress_advances_by_each_chunks_pairs_as_its_result_arrives() -> None:
 def reference_differences(
     demo: Sequence[str], action: Sequence[str], start: np.ndarray, end: np.ndarray
 ) -> dict[tuple[str, str], dict[str, list[float]]]:
-    """The definition, pair by pair and demonstration by demonstration (DESIGN.md, "Fit")."""
+    """The definition, pair by pair and demonstration by demonstration (docs/design.md, "Fit")."""
     found: dict[tuple[str, str], dict[str, list[float]]] = {}
     for d in sorted(set(demo)):
         mine = [i for i in range(len(demo)) if demo[i] == d]
