@@ -1,6 +1,6 @@
 # ttm-pipe: `make all` sets up .venv and runs the pipeline on every dataset in
-# sample_logs/; `make test` runs the test suite. Nothing here needs to be installed
-# by hand except Python >= 3.11.
+# sample_logs/; `make test` runs the test suite, `make check` its fast part. Nothing
+# here needs to be installed by hand except Python >= 3.11.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -22,7 +22,7 @@ BENCHMARKS := pouring muesli motor_disassembly
 # with --occurrences; build/<benchmark>/plain/ is the same learned without it.
 REPEATS := stirring
 
-.PHONY: all venv test lint format sample-logs figures screenshots sweep accuracy noise-ablation \
+.PHONY: all venv test check lint format sample-logs figures screenshots sweep accuracy noise-ablation \
 	bench evaluate evaluate-noisy validate batch fuzz fuzz-cases clean
 .DELETE_ON_ERROR:
 .SECONDEXPANSION:
@@ -120,6 +120,13 @@ build/%/timeline.png: build/%/keypoints.parquet
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# The inner loop: the suite less the tests marked slow, fuzz, faults and cluster
+# (pyproject.toml, [tool.pytest.ini_options] markers): 1,254 of the 1,339 tests in 4 min
+# 34 s on 2 cores at a load average of 4.4 to 4.7 from other jobs, where the whole suite
+# (`make test`) took 16 min 4 s at a load of 2.8 to 6.7.
+check: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow and not fuzz and not faults and not cluster"
 
 lint: $(STAMP)
 	$(BIN)/ruff check pipeline tests sample_logs bench fuzz

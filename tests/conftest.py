@@ -91,6 +91,25 @@ def pouring_demo(demo_id: str, offset_ns: int = 0) -> list[Observation]:
     ]
 
 
+FUZZ_SUITE = Path(__file__).resolve().parent / "fuzz"
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m deselects by these marks
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark the fuzz suite ``fuzz`` and every user of a Dask cluster ``cluster``.
+
+    By place and by fixture rather than test by test, so that a new fuzz test or a new
+    user of ``dask_scheduler`` stays out of ``make check`` unasked. Here and not in a
+    tests/fuzz/conftest.py, whose module name would shadow this one for the fuzz
+    modules, which import it as ``conftest``.
+    """
+    for item in items:
+        if item.path.is_relative_to(FUZZ_SUITE):
+            item.add_marker(pytest.mark.fuzz)
+        if "dask_scheduler" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.cluster)
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _no_timed_progress_lines() -> Iterator[None]:
     """No plain progress lines unless a test asks for them (``TTM_PROGRESS_INTERVAL``).

@@ -68,9 +68,12 @@ REPLY_TIMEOUT = 300.0
 # mkstemp/mkdtemp's eight random characters between the destination's name and suffix.
 TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}\.(?:tmp|old)$")
 
-pytestmark = pytest.mark.skipif(
-    not hasattr(signal, "SIGKILL") or not hasattr(os, "fork"), reason="needs SIGKILL and fork"
-)
+pytestmark = [
+    pytest.mark.faults,
+    pytest.mark.skipif(
+        not hasattr(signal, "SIGKILL") or not hasattr(os, "fork"), reason="needs SIGKILL and fork"
+    ),
+]
 
 Files = dict[str, bytes]
 """Every visible file under an output folder: path relative to it, and its bytes."""

@@ -174,6 +174,7 @@ def gmms(doc: dict[str, Any]) -> list[dict[str, Any]]:
 # --- the pipeline ------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_extract_fit_infer_report_run_and_every_artefact_matches_its_schema(
     cli: Cli, tmp_path: Path
 ) -> None:

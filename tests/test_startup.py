@@ -73,6 +73,7 @@ def test_help_version_and_a_missing_file_import_nothing_heavy(
         assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_command_given_a_file_imports_its_stage(tmp_path: Path) -> None:
     """The other side: the imports are deferred, not lost."""
     table = tmp_path / "keypoints.parquet"

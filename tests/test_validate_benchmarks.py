@@ -27,7 +27,11 @@ SAMPLE_LOGS = Path(__file__).resolve().parent.parent / "sample_logs"
 
 @pytest.mark.parametrize(
     ("benchmark", "rendition", "demos"),
-    [("pouring", "mcap", 20), ("muesli", "mcap", 60), ("motor_disassembly", "csv", 216)],
+    [
+        ("pouring", "mcap", 20),
+        ("muesli", "mcap", 60),
+        pytest.param("motor_disassembly", "csv", 216, marks=pytest.mark.slow),
+    ],
 )
 def test_the_truths_own_sttcs_show_no_violation_on_its_demonstrations(
     benchmark: str, rendition: str, demos: int, tmp_path: Path

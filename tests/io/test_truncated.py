@@ -236,6 +236,7 @@ def fails_at(written: Written, at: int, recovered: int) -> None:
 # --- what is recovered -------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_every_cut_of_a_ros2_mcap_recovers_exactly_the_messages_that_end_before_it(
     tmp_path: Path,
 ) -> None:

@@ -85,6 +85,7 @@ EDGE_CASES: list[Samples] = [
 ]
 
 
+# Fits a corpus with both fitters (most of a minute on 2 cores): its users are marked slow.
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory: pytest.TempPathFactory) -> Compared:
     root = tmp_path_factory.mktemp("benchmarks")
@@ -102,6 +103,7 @@ def compared(tmp_path_factory: pytest.TempPathFactory) -> Compared:
     return Compared(sets, [fit_mixture(x, config) for x in sets], fit_mixtures(sets, config))
 
 
+@pytest.mark.slow
 def test_corpus_spans_small_large_tied_and_single_valued_sets(compared: Compared) -> None:
     sizes = np.array([len(x) for x in compared.sets])
     distinct = np.array([len(np.unique(x)) for x in compared.sets])
@@ -112,6 +114,7 @@ def test_corpus_spans_small_large_tied_and_single_valued_sets(compared: Compared
     assert np.sum(distinct < sizes / 2) >= 10  # heavily tied
 
 
+@pytest.mark.slow
 def test_batched_bic_is_no_worse_than_sklearn_on_95_percent_and_on_average(
     compared: Compared,
 ) -> None:
@@ -122,6 +125,7 @@ def test_batched_bic_is_no_worse_than_sklearn_on_95_percent_and_on_average(
     assert np.mean(ours - theirs) <= 0.0
 
 
+@pytest.mark.slow
 def test_point_degrees_of_both_fitters_differ_by_under_002_on_99_percent(
     compared: Compared,
 ) -> None:
@@ -133,6 +137,7 @@ def test_point_degrees_of_both_fitters_differ_by_under_002_on_99_percent(
     assert np.mean(gaps < 0.02) >= 0.99
 
 
+@pytest.mark.slow
 def test_every_fit_is_a_valid_sorted_mixture_with_its_bic_sweep(compared: Compared) -> None:
     config = MixtureConfig()
     for x, m in zip(compared.sets, compared.batched, strict=True):
@@ -193,6 +198,7 @@ def test_separated_tie_groups_give_floor_wide_components_at_the_tied_values() ->
     assert m.weights == pytest.approx([4 / 12, 2 / 12, 6 / 12], rel=1e-9)
 
 
+@pytest.mark.slow
 def test_fits_are_deterministic(compared: Compared) -> None:
     again = fit_mixtures(compared.sets)
     for a, b in zip(again, compared.batched, strict=True):
@@ -269,6 +275,7 @@ def test_small_frame_rounded_sets_in_sklearns_optimum_are_no_worse_than_sklearn(
 needs_numba = pytest.mark.skipif(not em_kernel.available(), reason="numba is not installed")
 
 
+@pytest.mark.slow
 @needs_numba
 def test_the_compiled_kernels_give_the_numpy_fits(compared: Compared) -> None:
     config = MixtureConfig()

@@ -95,6 +95,7 @@ def test_learning_one_demonstration_at_a_time_ends_where_learning_at_once_does(
             assert a.degrees == pytest.approx(b.degrees, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_warm_fits_are_no_worse_than_scikit_learn_on_most_sets(prepared: Prepared) -> None:
     # The quality bar of issue 5 on the sets a scenario grows, at its last step.
     learner = Learner(prepared, LearningConfig(methods=("apkm",)))

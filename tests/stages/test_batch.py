@@ -42,6 +42,7 @@ def kit_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
+# A batch run over three tasks (about 20 s on 2 cores): its users are marked slow.
 @pytest.fixture(scope="module")
 def learned(kit_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("batch") / "out"
@@ -50,6 +51,7 @@ def learned(kit_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path
     return out
 
 
+@pytest.mark.slow
 def test_each_task_gets_the_model_extract_fit_infer_give_it_alone(
     kit_dataset: Path, learned: Path, tmp_path: Path
 ) -> None:
@@ -73,6 +75,7 @@ def test_each_task_gets_the_model_extract_fit_infer_give_it_alone(
         assert (learned / task / "plan.json").is_file()
 
 
+@pytest.mark.slow
 def test_the_index_and_batch_json_list_every_task(learned: Path) -> None:
     doc = json.loads((learned / "batch.json").read_text(encoding="utf-8"))
     Draft202012Validator(load_json_contract("batch.schema.json")).validate(doc)
@@ -103,6 +106,7 @@ def _csv_dataset(directory: Path, demo_ids: list[str]) -> Path:
     return directory
 
 
+@pytest.mark.slow
 def test_a_rerun_reuses_unchanged_tasks_and_redoes_a_changed_one(tmp_path: Path) -> None:
     ids = ["a/take_0", "a/take_1", "b/take_0", "b/take_1"]
     data = _csv_dataset(tmp_path / "data", ids)
@@ -123,6 +127,7 @@ def test_a_rerun_reuses_unchanged_tasks_and_redoes_a_changed_one(tmp_path: Path)
     ]
 
 
+@pytest.mark.slow
 def test_a_failing_task_is_listed_and_does_not_stop_the_others(tmp_path: Path) -> None:
     ids = ["good/take_0", "good/take_1", "good/take_2", "lonely/take_0"]
     data = _csv_dataset(tmp_path / "data", ids)
@@ -139,6 +144,7 @@ def test_a_failing_task_is_listed_and_does_not_stop_the_others(tmp_path: Path) -
     assert "1 learned, 1 failed" in index
 
 
+@pytest.mark.slow
 def test_task_names_from_the_recordings_never_write_outside_the_output(tmp_path: Path) -> None:
     hostile = ["../../escaped", "ctl\x1b[2J\x07", "index.html"]
     ids = [f"{name}|take_{i}" for name in hostile for i in range(2)]

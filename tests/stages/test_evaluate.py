@@ -151,6 +151,7 @@ def test_the_same_seed_gives_the_same_table(
     assert pq.read_table(result.output).equals(reference, check_metadata=True)
 
 
+@pytest.mark.slow
 def test_two_jobs_give_the_table_of_one(
     cli: Cli, keypoints: Path, reference: pa.Table, tmp_path: Path
 ) -> None:
@@ -265,6 +266,7 @@ def test_an_interrupted_run_keeps_whole_parts_and_resumes(
     assert pq.read_table(resumed.output).equals(reference)
 
 
+@pytest.mark.faults
 def test_ctrl_c_stops_the_command_with_whole_parts_and_a_hint(
     keypoints: Path, tmp_path: Path
 ) -> None:

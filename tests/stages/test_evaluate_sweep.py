@@ -49,6 +49,7 @@ def final_rows(folder: Path, tau: float) -> list[dict[str, object]]:
     ]
 
 
+@pytest.mark.slow
 def test_a_sweep_of_tau_evaluates_each_value_in_its_own_folder(
     cli: Cli, keypoints: Path, tmp_path: Path
 ) -> None:

@@ -238,6 +238,7 @@ def test_report_saves_each_picture_beside_the_html(full: Path) -> None:
     assert all(p.read_bytes().startswith(b"\x89PNG") for p in full.glob("*.png"))
 
 
+@pytest.mark.slow
 def test_same_inputs_give_the_same_bytes(full: Path, pipeline: Pipeline, tmp_path: Path) -> None:
     report(pipeline.constraints, tmp_path, pipeline.truth)
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in full.iterdir())
@@ -413,6 +414,7 @@ def pictures_of(page: str) -> list[str]:
     return re.findall(r"<figcaption>[^<]*\(<code>([^<]*)</code>\)</figcaption>", page)
 
 
+@pytest.mark.slow
 def test_a_report_from_another_folder_finds_the_apkm_and_the_keypoints(
     cli: Cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -439,6 +441,7 @@ def test_a_report_from_another_folder_finds_the_apkm_and_the_keypoints(
     assert metrics["constraints"]["path"] == "../../build/pouring/constraints.json"
 
 
+@pytest.mark.slow
 def test_a_changed_or_moved_input_is_one_line_on_stderr_and_in_the_page(
     cli: Cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -472,6 +475,7 @@ def test_a_changed_or_moved_input_is_one_line_on_stderr_and_in_the_page(
     assert pictures_of(page) == ["graph.png", "matrix.png", "plan.png"]
 
 
+@pytest.mark.slow
 def test_artefacts_that_record_paths_from_the_working_folder_are_still_followed(
     cli: Cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
