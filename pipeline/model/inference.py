@@ -7,7 +7,7 @@ what the paper leaves to its earlier work:
 1. **Degrees** of every co-occurring action pair to the 13 Allen relations: fuzzy ones
    from the GMMs (:func:`pipeline.model.fuzzy.allen_degrees`), or, for the
    pure-symbolic baseline, the relative frequency of each crisp relation over the
-   observation pairs (:func:`symbolic_degrees`).
+   observation pairs (:func:`pipeline.model.baseline.symbolic_degrees`).
 2. **STTCs** (:func:`assign_sttcs`): each pair's best relation is a candidate when its
    degree reaches ``tau``; candidates are taken greedily by falling degree, and one that
    would make the network of chosen relations path-inconsistent under Allen's
@@ -23,25 +23,23 @@ what the paper leaves to its earlier work:
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable, Mapping, Sequence
-from typing import Any, Final
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from pipeline.defaults import DEFAULT_TAU, METHODS
 from pipeline.model.allen import (
     KEYPOINT_NAMES,
-    KEYPOINTS,
     RELATIONS,
-    Keypoints,
     PointRelation,
     Relation,
     mask,
     necessary_conditions,
     point_conditions,
 )
-from pipeline.model.apkm import APKM, PairModel
+from pipeline.model.apkm import APKM
+from pipeline.model.baseline import symbolic_degrees
 from pipeline.model.constraints import SSTTC, STTC, Dropped, Method, PairDegrees, TaskConstraints
 from pipeline.model.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
 from pipeline.model.mixture import Mixture
@@ -55,105 +53,16 @@ __all__ = [
     "assign_sttcs",
     "find_ssttcs",
     "find_subtasks",
-    "frequencies",
     "infer_constraints",
     "pair_degrees",
-    "relation_counts",
-    "relation_counts_of",
     "select_component",
-    "symbolic_degrees",
 ]
-
-
-_POINT_CODE: Final[dict[PointRelation, int]] = {"before": 0, "equals": 1, "after": 2}
-# The four point relations of a row as a base-3 number (ss most significant) -> index
-# of the relation they define in RELATIONS, -1 for the 81 - 13 combinations of none.
-_ROW_RELATION: Final = np.full(3 ** len(KEYPOINTS), -1, dtype=np.int64)
-for _i, _r in enumerate(RELATIONS):
-    _code = 0
-    for _k in KEYPOINTS:
-        _code = 3 * _code + _POINT_CODE[point_conditions(_r)[_k]]
-    _ROW_RELATION[_code] = _i
 
 
 def _check_fraction(name: str, value: float) -> None:
     if not 0.0 <= value <= 1.0:  # also rejects NaN
         msg = f"{name} must be in [0, 1], got {value}"
         raise ValueError(msg)
-
-
-def symbolic_degrees(pair: PairModel, eps: float = DEFAULT_EPSILON) -> dict[Relation, float]:
-    """Return the relative frequency of each crisp Allen relation over observation pairs.
-
-    The pure-symbolic baseline (docs/design.md, "Baseline"): row i of the aligned samples is
-    one observation pair; its relation is the one whose four point conditions hold for
-    (ss, se, es, ee) of the row with equality margin ``eps`` (as
-    :func:`~pipeline.model.allen.classify` decides). Rows that match no relation (an
-    interval no longer than ``2 * eps``) are left out of the count.
-
-    Args:
-        pair: APKM of (a1, a2) with ``samples``: keypoints -> (m,) seconds.
-        eps: Equality margin (s).
-
-    Returns:
-        Every relation -> its share of the classified rows (all 0 if none is).
-
-    Raises:
-        ValueError: ``eps`` is negative or NaN.
-    """
-    return frequencies(relation_counts(pair.samples, eps))
-
-
-def relation_counts(
-    samples: Mapping[Keypoints, NDArray[np.float64]], eps: float = DEFAULT_EPSILON
-) -> NDArray[np.int64]:
-    """(13,) how many rows of aligned samples each crisp relation holds on, RELATIONS order.
-
-    Counts add up over demonstrations, so a learner that adds one demonstration at a
-    time classifies only its rows (:mod:`pipeline.model.learning`).
-
-    Raises:
-        ValueError: ``eps`` is negative or NaN.
-    """
-    check_epsilon(eps)
-    codes = np.zeros(len(samples["ss"]), dtype=np.int64)
-    for k in KEYPOINTS:
-        d = np.asarray(samples[k], dtype=np.float64)
-        codes = 3 * codes + np.where(np.abs(d) <= eps, 1, np.where(d < 0.0, 0, 2))
-    found = _ROW_RELATION[codes]
-    return np.bincount(found[found >= 0], minlength=len(RELATIONS)).astype(np.int64)
-
-
-def relation_counts_of(
-    blocks: Sequence[NDArray[np.float64]], eps: float = DEFAULT_EPSILON
-) -> NDArray[np.int64]:
-    """(P, 13) :func:`relation_counts` of each (4, m_p) block of aligned samples at once.
-
-    A learning step adds one demonstration's rows to every pair it holds; classifying
-    them in one pass instead of one call per pair saves a third of the baseline's time.
-
-    Raises:
-        ValueError: ``eps`` is negative or NaN.
-    """
-    check_epsilon(eps)
-    if not blocks:
-        return np.zeros((0, len(RELATIONS)), dtype=np.int64)
-    rows = np.concatenate(blocks, axis=1)
-    codes = np.zeros(rows.shape[1], dtype=np.int64)
-    for d in rows:
-        codes = 3 * codes + np.where(np.abs(d) <= eps, 1, np.where(d < 0.0, 0, 2))
-    found = _ROW_RELATION[codes]
-    owner = np.repeat(np.arange(len(blocks)), [b.shape[1] for b in blocks])
-    classified = found >= 0
-    cells = owner[classified] * len(RELATIONS) + found[classified]
-    counts = np.bincount(cells, minlength=len(blocks) * len(RELATIONS))
-    return counts.reshape(len(blocks), len(RELATIONS)).astype(np.int64)
-
-
-def frequencies(counts: NDArray[np.int64]) -> dict[Relation, float]:
-    """Each relation's share of ``counts`` (all 0 if there are none): symbolic degrees."""
-    total = int(counts.sum())
-    return {r: (int(counts[i]) / total if total else 0.0) for i, r in enumerate(RELATIONS)}
 
 
 def pair_degrees(

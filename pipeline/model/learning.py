@@ -36,15 +36,10 @@ from numpy.typing import NDArray
 from pipeline.defaults import METHODS
 from pipeline.model.allen import KEYPOINTS, RELATIONS, Keypoints, Relation
 from pipeline.model.apkm import PairModel, keypoint_differences
+from pipeline.model.baseline import frequencies, relation_counts_of
 from pipeline.model.constraints import Method, PairDegrees, TaskConstraints
 from pipeline.model.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
-from pipeline.model.inference import (
-    DEFAULT_TAU,
-    GreedyAssigner,
-    find_subtasks,
-    frequencies,
-    relation_counts_of,
-)
+from pipeline.model.inference import DEFAULT_TAU, GreedyAssigner, find_subtasks
 from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig
 from pipeline.model.mixture import kernel as em_kernel
 from pipeline.model.mixture.batched import SweepFits, fit_sweeps

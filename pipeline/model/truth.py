@@ -42,7 +42,7 @@ from pipeline.model.allen import (
     point_conditions,
 )
 from pipeline.model.apkm import keypoint_differences
-from pipeline.model.inference import relation_counts
+from pipeline.model.baseline import relation_counts
 from pipeline.model.occurrences import occurrence_ids
 from pipeline.model.planner import Demonstration, Execution, PointIndex, execution_network
 from pipeline.model.stn import TemporalNetwork

@@ -51,8 +51,9 @@ from pipeline.model.allen import (
     point_conditions,
 )
 from pipeline.model.apkm import APKM, mirror_samples
+from pipeline.model.baseline import relation_counts
 from pipeline.model.constraints import SSTTC, TaskConstraints
-from pipeline.model.inference import relation_counts, select_component
+from pipeline.model.inference import select_component
 from pipeline.model.mixture import Mixture
 
 __all__ = [

@@ -12,8 +12,8 @@ from scipy.stats import truncnorm
 
 from pipeline.model.allen import KEYPOINTS, RELATIONS, Keypoints, PointRelation, Relation
 from pipeline.model.apkm import PairModel, fit_apkm
+from pipeline.model.baseline import frequencies, relation_counts
 from pipeline.model.fuzzy import allen_degrees, counted_margin, point_degrees
-from pipeline.model.inference import frequencies, relation_counts
 from pipeline.model.mixture import Mixture
 
 B: PointRelation = "before"

@@ -29,6 +29,7 @@ from pipeline.model.allen import (
     relations_of,
 )
 from pipeline.model.apkm import APKM, DurationStats, PairModel, fit_apkm
+from pipeline.model.baseline import relation_counts, relation_counts_of, symbolic_degrees
 from pipeline.model.constraints import STTC, PairDegrees
 from pipeline.model.inference import (
     DEFAULT_TAU,
@@ -38,9 +39,6 @@ from pipeline.model.inference import (
     find_subtasks,
     infer_constraints,
     pair_degrees,
-    relation_counts,
-    relation_counts_of,
-    symbolic_degrees,
 )
 from pipeline.model.mixture import Mixture
 from pipeline.model.network import closure, path_consistent
