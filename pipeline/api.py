@@ -1,9 +1,9 @@
 """The Python API: learn a task model in a notebook or in robot code.
 
 >>> import pipeline
->>> keypoints = pipeline.load_keypoints("build/pouring/keypoints.parquet")  # doctest: +SKIP
->>> model = pipeline.learn(keypoints)  # doctest: +SKIP
->>> model.relation("hold cup", "pour milk")  # doctest: +SKIP
+>>> keypoints = pipeline.load_keypoints("sample_logs/pouring/mcap")
+>>> model = pipeline.learn(keypoints)
+>>> model.relation("hold cup", "pour milk")
 ('contains', 1.0)
 
 The command-line stages run the same functions (:func:`pipeline.stages.fit.fit_table`,
@@ -32,7 +32,7 @@ from pipeline.errors import InputError
 from pipeline.io.apkm import read_apkm, write_apkm
 from pipeline.io.constraints import read_constraints, write_constraints
 from pipeline.io.inputs import input_ref
-from pipeline.io.keypoints import keypoint_schema, read_keypoints, table_violations
+from pipeline.io.keypoints import keypoint_frame, keypoint_schema, read_keypoints, table_violations
 from pipeline.model.allen import Relation, converse
 from pipeline.model.apkm import APKM
 from pipeline.model.constraints import SSTTC, Method, TaskConstraints
@@ -41,6 +41,7 @@ from pipeline.model.plan import Plan
 from pipeline.model.validation import DEFAULT_FRACTIONS, Validation
 from pipeline.stages.batch import BatchOptions, BatchResult
 from pipeline.stages.batch import batch as batch_stage
+from pipeline.stages.extract import read_recordings
 from pipeline.stages.fit import FitOptions, fit_table
 from pipeline.stages.infer import InferOptions
 from pipeline.stages.plan import PlanOptions, plan_model
@@ -52,16 +53,23 @@ _IN_MEMORY = "<DataFrame>"
 
 
 def load_keypoints(source: pd.DataFrame | Path | str) -> pd.DataFrame:
-    """Return a checked keypoint table from a ``keypoints.parquet`` file or a DataFrame.
+    """Return a checked keypoint table from a file, a folder of recordings or a DataFrame.
 
-    A DataFrame needs the columns of ``schemas/keypoints.schema.json``; ``seq_idx``,
-    ``action`` and ``source`` are filled in when missing, and the rows are sorted.
+    A ``.parquet`` file is a keypoint table, as ``ttm-pipe extract`` writes it; any other
+    path is recordings (a file or a folder: MCAP, ROS bags, CSV or KIT labels), read as
+    ``ttm-pipe extract`` reads them with its defaults. A DataFrame needs the columns of
+    ``schemas/keypoints.schema.json``; ``seq_idx``, ``action`` and ``source`` are filled
+    in when missing, and the rows are sorted.
 
     Raises:
-        InputError: The file or DataFrame breaks the keypoint table's rules.
+        InputError: The file, a recording or the DataFrame breaks the keypoint table's
+            rules, or a path does not exist.
     """
     if not isinstance(source, pd.DataFrame):
-        return read_keypoints(source)
+        path = Path(source)
+        if path.suffix == ".parquet" or not path.exists():
+            return read_keypoints(path)
+        return keypoint_frame(read_recordings([path], show_progress=False).table)
     frame = source.copy()
     required = ("demo_id", "hand", "verb", "object", "start_ns", "end_ns")
     if missing := [name for name in required if name not in frame]:
@@ -142,9 +150,11 @@ class TaskModel:
     ) -> Plan:
         """A timed bimanual plan of ``actions`` (default: all), as ``ttm-pipe plan`` makes.
 
-        >>> plan = model.plan(["hold cup", "pour milk"])  # doctest: +SKIP
-        >>> plan.action("pour milk").start - plan.action("hold cup").start  # doctest: +SKIP
-        0.47...
+        >>> import pipeline
+        >>> model = pipeline.learn(pipeline.load_keypoints("sample_logs/pouring/mcap"))
+        >>> plan = model.plan(["hold cup", "pour milk"])
+        >>> round(plan.action("pour milk").start - plan.action("hold cup").start, 3)
+        0.473
 
         Raises:
             UsageError: An action is not in the model, or an option is out of range.
@@ -225,9 +235,11 @@ def validate(  # noqa: PLR0913 - keyword-only options of a user-facing call
     Each fold's model is learned as :func:`learn` learns one, from the other folds, and
     checked on the fold's demonstrations; nothing is written.
 
-    >>> v = pipeline.validate(keypoints, folds=5)  # doctest: +SKIP
-    >>> v.final.violations.rate, v.final.calibration.share_2  # doctest: +SKIP
-    (0.015..., 0.889...)
+    >>> import pipeline
+    >>> keypoints = pipeline.load_keypoints("sample_logs/pouring/mcap")
+    >>> v = pipeline.validate(keypoints, folds=5)
+    >>> round(v.final.violations.rate, 4), round(v.final.calibration.share_2, 3)
+    (0.0154, 0.889)
 
     Raises:
         InputError: The keypoints break the table's rules, have fewer demonstrations
@@ -265,9 +277,14 @@ def batch(  # noqa: PLR0913 - keyword-only options of a user-facing call
 ) -> BatchResult:
     """Learn one model per task of a dataset into ``output_dir``, as ``ttm-pipe batch``.
 
+    On the KIT Bimanual Actions dataset (not bundled: it is a download of its own, and
+    the call writes a folder), so this example is not run:
+
     >>> result = pipeline.batch(["bimacs_ground_truth/"], "models")  # doctest: +SKIP
     >>> [(t.task, t.sttcs, t.violation_rate) for t in result.tasks]  # doctest: +SKIP
     [('task_1_k_cooking', 112, 0.012...), ...]
+
+    ``make batch`` runs it on three tasks made in the KIT layout from bundled specs.
 
     A task that fails is in ``result.failed`` with its error; the others are learned.
 

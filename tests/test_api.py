@@ -131,6 +131,16 @@ def test_learn_on_a_file_path_gives_what_it_gives_on_the_dataframe(
     assert pipeline.learn(str(keypoints)).constraints == from_file.constraints
 
 
+def test_load_keypoints_of_recordings_reads_them_as_extract_does(keypoints: Path) -> None:
+    recordings = keypoints.parent / "labels.csv"
+    read = pipeline.load_keypoints(recordings)
+    written = pipeline.load_keypoints(keypoints)
+    pd.testing.assert_frame_equal(read, written)
+    assert pipeline.learn(recordings).constraints == pipeline.learn(keypoints).constraints
+    with pytest.raises(InputError, match="no such file"):
+        pipeline.load_keypoints(keypoints.parent / "missing")
+
+
 def test_learn_rejects_a_parameter_out_of_range() -> None:
     with pytest.raises(UsageError, match=r"--tau must lie in \[0, 1\], got 1.5"):
         pipeline.learn(frame(), tau=1.5)

@@ -40,6 +40,7 @@ __all__ = [
     "KEYPOINTS_CONTRACT",
     "InputDigest",
     "check_segments",
+    "keypoint_frame",
     "keypoint_schema",
     "keypoint_violations",
     "keypoints_table",
@@ -324,7 +325,11 @@ def read_keypoints(path: Path | str) -> pd.DataFrame:
     Raises:
         InputError: As :func:`read_keypoint_table`.
     """
-    table = read_keypoint_table(path)
+    return keypoint_frame(read_keypoint_table(path))
+
+
+def keypoint_frame(table: pa.Table) -> pd.DataFrame:
+    """A checked keypoint table as a DataFrame, its metadata in the frame's ``attrs``."""
     frame = table.to_pandas()
     metadata = table.schema.metadata or {}
     frame.attrs["ttm.inputs"] = json.loads(metadata.get(b"ttm.inputs", b"[]"))
