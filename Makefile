@@ -22,7 +22,7 @@ BENCHMARKS := pouring muesli motor_disassembly
 # with --occurrences; build/<benchmark>/plain/ is the same learned without it.
 REPEATS := stirring
 
-.PHONY: all venv test check lint format sample-logs figures screenshots sweep accuracy noise-ablation \
+.PHONY: all venv lock test check lint format sample-logs figures screenshots sweep accuracy noise-ablation \
 	bench evaluate evaluate-noisy validate batch fuzz fuzz-cases clean
 .DELETE_ON_ERROR:
 .SECONDEXPANSION:
@@ -31,13 +31,29 @@ all: $(KEYPOINTS) $(TIMELINES) $(REPORTS) $(PLANS)
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+# Installed at the versions of constraints.txt, on which the outputs' bytes depend.
+$(STAMP): pyproject.toml constraints.txt
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' \
 		|| { echo "ttm-pipe needs Python >= 3.11 (set PYTHON=...)" >&2; exit 2; }
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
 	@touch $@
+
+# Regenerate constraints.txt: the newest versions pyproject.toml allows, installed into
+# a fresh venv and frozen there (`pip freeze --exclude-editable`; its comment lines are
+# kept). Run it with the oldest Python the project supports, so that the backports
+# older Pythons need are pinned too; then `make test` on the new pins before committing.
+LOCK_VENV := build/lock-venv
+lock:
+	rm -rf $(LOCK_VENV)
+	$(PYTHON) -m venv $(LOCK_VENV)
+	$(LOCK_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(LOCK_VENV)/bin/python -m pip install --quiet -e '.[dev]'
+	{ grep '^#' constraints.txt; $(LOCK_VENV)/bin/python -m pip freeze --exclude-editable; } \
+		> constraints.txt.new
+	mv constraints.txt.new constraints.txt
+	rm -rf $(LOCK_VENV)
 
 # The primary rendition of a dataset (ROS 2 MCAP) gives build/<dataset>/keypoints.parquet.
 $(foreach d,$(DATASETS),build/$(d)/keypoints.parquet): build/%/keypoints.parquet: \
