@@ -3,11 +3,13 @@
 Docstrings and comments cite the design as ``(docs/design.md, "Infer")`` and the README
 as ``README ("Limits")``. A citation of a file the repository does not hold (a spec kept
 elsewhere), or of a section that was renamed, sends a reader nowhere; this test finds
-both in every file under pipeline/, tests/ and bench/.
+both in every file under pipeline/, tests/ and bench/, and the paths and names that
+docs/design.md itself gives that no longer exist.
 """
 
 from __future__ import annotations
 
+import importlib
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -98,6 +100,44 @@ def _check(root: Path, cited: list[Citation]) -> list[str]:
 def test_every_cited_document_and_section_exists() -> None:
     # This file's own examples are made up on purpose; they are checked below.
     assert problems(ROOT, SCANNED, skip=(Path(__file__).resolve(),)) == []
+
+
+# What docs/design.md points a reader at: `a/path` in the repository, `pipeline.a.name`.
+_DOC_PATH = re.compile(r"`((?:pipeline|tests|bench|schemas|docs|tools|fuzz)/[^`\s]*)`")
+_DOC_NAME = re.compile(r"`(pipeline(?:\.\w+)+)`")
+
+
+def resolves(dotted: str) -> bool:
+    """Whether ``pipeline.module.attribute...`` names a module or something in one."""
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            found: object = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for name in parts[cut:]:
+            if not hasattr(found, name):
+                return False
+            found = getattr(found, name)
+        return True
+    return False
+
+
+def test_the_design_document_names_only_files_and_functions_that_exist() -> None:
+    # Modules move (a module that grows becomes a package): the page must follow.
+    text = (ROOT / "docs" / "design.md").read_text(encoding="utf-8")
+    paths = set(_DOC_PATH.findall(text))
+    names = set(_DOC_NAME.findall(text))
+    assert len(paths) > 10
+    assert len(names) > 10
+    assert [p for p in sorted(paths) if not (ROOT / p).exists()] == []
+    assert [n for n in sorted(names) if not resolves(n)] == []
+
+
+def test_a_moved_module_or_function_is_not_resolved() -> None:
+    assert resolves("pipeline.model.allen.point_conditions")
+    assert not resolves("pipeline.model.allen.no_such_function")
+    assert not resolves("pipeline.model.no_such_module")
 
 
 def test_the_code_cites_the_design_document() -> None:
