@@ -140,7 +140,7 @@ test: $(STAMP)
 # The inner loop: the suite less the tests marked slow, fuzz, faults and cluster
 # (pyproject.toml, [tool.pytest.ini_options] markers): 1,254 of the 1,339 tests in 4 min
 # 34 s on 2 cores at a load average of 4.4 to 4.7 from other jobs, where the whole suite
-# (`make test`) took 16 min 4 s at a load of 2.8 to 6.7.
+# (`make test`) took 16 min 4 s at a load of 2.8 to 6.7 (commit 912b771).
 check: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow and not fuzz and not faults and not cluster"
 
