@@ -22,7 +22,7 @@ BENCHMARKS := pouring muesli motor_disassembly
 # with --occurrences; build/<benchmark>/plain/ is the same learned without it.
 REPEATS := stirring
 
-.PHONY: all venv test check lint format sample-logs figures screenshots sweep accuracy noise-ablation \
+.PHONY: all venv lock test check lint format sample-logs figures screenshots sweep accuracy noise-ablation \
 	bench evaluate evaluate-noisy validate batch fuzz fuzz-cases clean
 .DELETE_ON_ERROR:
 .SECONDEXPANSION:
@@ -31,13 +31,29 @@ all: $(KEYPOINTS) $(TIMELINES) $(REPORTS) $(PLANS)
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+# Installed at the versions of constraints.txt, on which the outputs' bytes depend.
+$(STAMP): pyproject.toml constraints.txt
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' \
 		|| { echo "ttm-pipe needs Python >= 3.11 (set PYTHON=...)" >&2; exit 2; }
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
 	@touch $@
+
+# Regenerate constraints.txt: the newest versions pyproject.toml allows, installed into
+# a fresh venv and frozen there (`pip freeze --exclude-editable`; its comment lines are
+# kept). Run it with the oldest Python the project supports, so that the backports
+# older Pythons need are pinned too; then `make test` on the new pins before committing.
+LOCK_VENV := build/lock-venv
+lock:
+	rm -rf $(LOCK_VENV)
+	$(PYTHON) -m venv $(LOCK_VENV)
+	$(LOCK_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(LOCK_VENV)/bin/python -m pip install --quiet -e '.[dev]'
+	{ grep '^#' constraints.txt; $(LOCK_VENV)/bin/python -m pip freeze --exclude-editable; } \
+		> constraints.txt.new
+	mv constraints.txt.new constraints.txt
+	rm -rf $(LOCK_VENV)
 
 # The primary rendition of a dataset (ROS 2 MCAP) gives build/<dataset>/keypoints.parquet.
 $(foreach d,$(DATASETS),build/$(d)/keypoints.parquet): build/%/keypoints.parquet: \
@@ -124,7 +140,7 @@ test: $(STAMP)
 # The inner loop: the suite less the tests marked slow, fuzz, faults and cluster
 # (pyproject.toml, [tool.pytest.ini_options] markers): 1,254 of the 1,339 tests in 4 min
 # 34 s on 2 cores at a load average of 4.4 to 4.7 from other jobs, where the whole suite
-# (`make test`) took 16 min 4 s at a load of 2.8 to 6.7.
+# (`make test`) took 16 min 4 s at a load of 2.8 to 6.7 (commit 912b771).
 check: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow and not fuzz and not faults and not cluster"
 
