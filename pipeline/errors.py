@@ -39,7 +39,29 @@ class PipelineError(Exception):
 
 
 class UsageError(PipelineError):
-    """Options that do not fit together, or a request the stage cannot serve."""
+    """Options that do not fit together, or a request the stage cannot serve.
+
+    Args:
+        message: What is wrong, in the terms of whoever set it: a stage's check names
+            the parameter as the Python API has it (``min_std must be positive``).
+        option: That parameter, when the message begins with it: the command line
+            shows the message with the parameter's flag instead (``--min-std ...``).
+    """
+
+    def __init__(self, message: str, option: str | None = None) -> None:
+        self.option = option
+        super().__init__(message)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickle by the message and the option (see the module docstring)."""
+        return (type(self), (str(self), self.option))
+
+    def flagged(self) -> str:
+        """The message as the command line says it: the parameter as its flag."""
+        text = str(self)
+        if self.option is None or not text.startswith(self.option):
+            return text
+        return f"--{self.option.replace('_', '-')}{text[len(self.option) :]}"
 
 
 class InputError(PipelineError):

@@ -142,8 +142,14 @@ def test_load_keypoints_of_recordings_reads_them_as_extract_does(keypoints: Path
 
 
 def test_learn_rejects_a_parameter_out_of_range() -> None:
-    with pytest.raises(UsageError, match=r"--tau must lie in \[0, 1\], got 1.5"):
+    # In the API's terms, the parameter's name; the CLI says --tau (UsageError.flagged).
+    with pytest.raises(UsageError, match=r"^tau must lie in \[0, 1\], got 1.5$") as err:
         pipeline.learn(frame(), tau=1.5)
+    assert err.value.option == "tau"
+    assert err.value.flagged() == "--tau must lie in [0, 1], got 1.5"
+    with pytest.raises(UsageError, match=r"^min_std must be positive, got 0.0$") as err:
+        pipeline.learn(frame(), min_std=0.0)
+    assert err.value.flagged() == "--min-std must be positive, got 0.0"
 
 
 # --- TaskModel ---------------------------------------------------------------------------

@@ -20,6 +20,7 @@ from pipeline.errors import (
 ERRORS = [
     PipelineError("a user's error"),
     UsageError("--jobs must be at least 1, got 0"),
+    UsageError("min_std must be positive, got 0", option="min_std"),
     InputError(Path("labels.csv"), "overlaps labels.csv:line 2", "line 3"),
     InputError("keypoints.parquet", "no such file"),
     OutputError("build/apkm.json", "permission denied"),

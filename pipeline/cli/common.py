@@ -22,7 +22,7 @@ from pipeline._version import __version__
 from pipeline.defaults import (
     Method,
 )
-from pipeline.errors import InputError, PipelineError
+from pipeline.errors import InputError, PipelineError, UsageError
 
 if TYPE_CHECKING:
     from typer._click.core import Context
@@ -185,7 +185,8 @@ def _handle_errors(command: Callable[P, R]) -> Callable[P, R]:
 
                 stderr.print_exception()
             else:
-                _print_error(str(err))
+                # A stage names a parameter as the Python API does; here it is a flag.
+                _print_error(err.flagged() if isinstance(err, UsageError) else str(err))
             raise typer.Exit(err.exit_code) from None
 
     return wrapper

@@ -62,6 +62,7 @@ from pipeline.model.learning import (
 from pipeline.model.mixture import DEFAULT_MIN_STD, MixtureConfig
 from pipeline.model.scoring import closure_of
 from pipeline.model.truth import Truth
+from pipeline.stages.checks import Check, learning_checks, raise_first
 from pipeline.stages.evaluation_report import REPORT_FILE, SUMMARY_FILE, evaluation_report
 from pipeline.stages.extract import read_recordings
 from pipeline.stages.fit import (
@@ -122,34 +123,36 @@ class EvaluateOptions:
 
     def check(self) -> None:
         """Raise :class:`UsageError` for an option out of range."""
-        problems = [
-            (self.scenarios < 1, f"--scenarios must be at least 1, got {self.scenarios}"),
-            (
-                self.scenarios > MAX_EVALUATE_SCENARIOS,
-                f"--scenarios may be at most {MAX_EVALUATE_SCENARIOS}, got {self.scenarios}",
-            ),
-            (
-                self.demos is not None and self.demos < 1,
-                f"--demos must be at least 1, got {self.demos}",
-            ),
-            (self.seed < 0, f"--seed must be >= 0, got {self.seed}"),
-            (not 0 <= self.tau <= 1, f"--tau must lie in [0, 1], got {self.tau}"),
-            (not self.epsilon >= 0, f"--epsilon must be >= 0, got {self.epsilon}"),
-            (not self.min_std > 0, f"--min-std must be positive, got {self.min_std}"),
-            (
-                self.max_components < 1,
-                f"the number of GMM components must be at least 1, got {self.max_components}",
-            ),
-        ]
-        for wrong, msg in problems:
-            if wrong:
-                raise UsageError(msg)
+        scenarios = self.scenarios
+        raise_first(
+            [
+                Check(scenarios < 1, "scenarios", f"must be at least 1, got {scenarios}"),
+                Check(
+                    scenarios > MAX_EVALUATE_SCENARIOS,
+                    "scenarios",
+                    f"may be at most {MAX_EVALUATE_SCENARIOS}, got {scenarios}",
+                ),
+                Check(
+                    self.demos is not None and self.demos < 1,
+                    "demos",
+                    f"must be at least 1, got {self.demos}",
+                ),
+                *learning_checks(
+                    seed=self.seed,
+                    tau=self.tau,
+                    epsilon=self.epsilon,
+                    min_std=self.min_std,
+                    max_components=self.max_components,
+                ),
+            ]
+        )
+        choices = ", ".join(METHODS)
         if unknown := [m for m in self.methods if m not in METHODS]:
-            msg = f"unknown method {unknown[0]!r} in --methods; choose from {', '.join(METHODS)}"
-            raise UsageError(msg)
+            msg = f"methods names an unknown one, {unknown[0]!r}; choose from {choices}"
+            raise UsageError(msg, option="methods")
         if not self.methods:
-            msg = f"--methods names no method; choose from {', '.join(METHODS)}"
-            raise UsageError(msg)
+            msg = f"methods names no method; choose from {choices}"
+            raise UsageError(msg, option="methods")
 
     def chosen_methods(self) -> tuple[Method, ...]:
         """The methods, each once, in :data:`~pipeline.model.learning.METHODS` order."""

@@ -205,7 +205,7 @@ def evaluate_sweep(  # noqa: PLR0913 - keyword-only execution settings, as evalu
         try:
             point.check()
         except UsageError as err:
-            msg = f"--sweep {grid.folder(value)}: {err}"
+            msg = f"--sweep {grid.folder(value)}: {err.flagged()}"
             raise UsageError(msg) from None
     output_dir = Path(output_dir)
     results, rows = [], []

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.defaults import DEFAULT_IGNORE, Fitter
-from pipeline.errors import InputError, UsageError
+from pipeline.errors import InputError
 from pipeline.io.apkm import write_apkm
 from pipeline.io.inputs import input_ref
 from pipeline.io.keypoints import INT64_MAX, read_observations
@@ -30,6 +30,7 @@ from pipeline.model.mixture import DEFAULT_MIN_STD, BatchFitter, MixtureConfig, 
 from pipeline.model.mixture.batched import fit_mixtures
 from pipeline.model.occurrences import NameClashError, Repeat, occurrence_ids, repeats
 from pipeline.model.timebase import NS_PER_S, label_resolution
+from pipeline.stages.checks import learning_checks, raise_first
 from pipeline.stages.parallel import default_jobs, parallel_map
 from pipeline.stages.progress import progress_bar
 
@@ -106,15 +107,14 @@ class FitResult:
 
 
 def _check(options: FitOptions) -> None:
-    if not options.min_std > 0:
-        msg = f"--min-std must be positive, got {options.min_std}"
-        raise UsageError(msg)
-    if options.fitter not in FITTERS:
-        msg = f"--fitter must be one of {', '.join(FITTERS)}, got {options.fitter!r}"
-        raise UsageError(msg)
-    if options.max_components < 1:
-        msg = f"the number of GMM components must be at least 1, got {options.max_components}"
-        raise UsageError(msg)
+    raise_first(
+        learning_checks(
+            min_std=options.min_std,
+            fitter=options.fitter,
+            fitters=FITTERS,
+            max_components=options.max_components,
+        )
+    )
 
 
 def kept_observations(table: pd.DataFrame, ignore: Sequence[str]) -> pd.DataFrame:

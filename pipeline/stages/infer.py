@@ -5,13 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.defaults import DEFAULT_EPSILON, METHODS
-from pipeline.errors import UsageError
+from pipeline.defaults import DEFAULT_EPSILON
 from pipeline.io.apkm import read_apkm
 from pipeline.io.constraints import write_constraints
 from pipeline.io.inputs import input_ref
 from pipeline.model.constraints import Method, TaskConstraints
 from pipeline.model.inference import DEFAULT_TAU, infer_constraints
+from pipeline.stages.checks import learning_checks, raise_first
 
 __all__ = ["InferOptions", "InferResult", "infer"]
 
@@ -32,15 +32,7 @@ class InferOptions:
 
     def check(self) -> None:
         """Raise :class:`UsageError` for an option out of range."""
-        if not self.epsilon >= 0:
-            msg = f"--epsilon must be >= 0, got {self.epsilon}"
-            raise UsageError(msg)
-        if not 0 <= self.tau <= 1:
-            msg = f"--tau must lie in [0, 1], got {self.tau}"
-            raise UsageError(msg)
-        if self.method not in METHODS:
-            msg = f"--method must be apkm or symbolic, got {self.method!r}"
-            raise UsageError(msg)
+        raise_first(learning_checks(epsilon=self.epsilon, tau=self.tau, method=self.method))
 
 
 @dataclass(frozen=True, slots=True)

@@ -26,7 +26,6 @@ from typing import Any, Final
 import pandas as pd
 
 from pipeline._version import __version__
-from pipeline.defaults import METHODS
 from pipeline.errors import InputError, UsageError
 from pipeline.io.atomic import atomic_output
 from pipeline.io.digest import sha256_of
@@ -55,6 +54,7 @@ from pipeline.model.validation import (
     training_subset,
 )
 from pipeline.plots.validation import validation_figure
+from pipeline.stages.checks import Check, learning_checks, raise_first
 from pipeline.stages.fit import (
     DEFAULT_IGNORE,
     FITTERS,
@@ -117,38 +117,32 @@ class ValidateOptions:
 
     def check(self) -> None:
         """Raise :class:`UsageError` for an option out of range."""
-        problems = [
-            (self.folds < 2, f"--folds must be at least 2, got {self.folds}"),  # noqa: PLR2004
-            (not 0 <= self.tau <= 1, f"--tau must lie in [0, 1], got {self.tau}"),
-            (not self.epsilon >= 0, f"--epsilon must be >= 0, got {self.epsilon}"),
-            (not self.min_std > 0, f"--min-std must be positive, got {self.min_std}"),
-            (
-                self.max_components < 1,
-                f"the number of GMM components must be at least 1, got {self.max_components}",
-            ),
-            (self.seed < 0, f"--seed must be >= 0, got {self.seed}"),
-            (
-                self.method not in METHODS,
-                f"--method must be apkm or symbolic, got {self.method!r}",
-            ),
-            (
-                self.fitter not in FITTERS,
-                f"--fitter must be one of {', '.join(FITTERS)}, got {self.fitter!r}",
-            ),
-            (
-                not self.fractions or not all(0 < f <= 1 for f in self.fractions),
-                f"--fractions must lie in (0, 1], got {list(self.fractions)}",
-            ),
-        ]
-        for wrong, msg in problems:
-            if wrong:
-                raise UsageError(msg)
+        raise_first(
+            [
+                Check(self.folds < 2, "folds", f"must be at least 2, got {self.folds}"),  # noqa: PLR2004
+                *learning_checks(
+                    tau=self.tau,
+                    epsilon=self.epsilon,
+                    min_std=self.min_std,
+                    max_components=self.max_components,
+                    seed=self.seed,
+                    method=self.method,
+                    fitter=self.fitter,
+                    fitters=FITTERS,
+                ),
+                Check(
+                    not self.fractions or not all(0 < f <= 1 for f in self.fractions),
+                    "fractions",
+                    f"must lie in (0, 1], got {list(self.fractions)}",
+                ),
+            ]
+        )
         if self.group_by is not None:
             try:
                 re.compile(self.group_by)
             except re.error as err:
-                msg = f"--group-by {self.group_by!r} is not a regular expression: {err}"
-                raise UsageError(msg) from err
+                msg = f"group_by {self.group_by!r} is not a regular expression: {err}"
+                raise UsageError(msg, option="group_by") from err
 
     def curve(self) -> tuple[float, ...]:
         """The shares of the learning curve, ascending, each once, 1 among them."""

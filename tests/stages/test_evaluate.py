@@ -360,7 +360,7 @@ def test_without_demos_a_scenario_takes_every_demonstration(
         (("--demos", "11"), "error: --demos 11 is more than the 10 demonstrations of the dataset"),
         (
             ("--methods", "apkm,bayes"),
-            "error: unknown method 'bayes' in --methods; choose from apkm, symbolic",
+            "error: --methods names an unknown one, 'bayes'; choose from apkm, symbolic",
         ),
         (("--scenarios", "0"), "error: --scenarios must be at least 1, got 0"),
         (("--jobs", "0"), "error: --jobs must be at least 1, got 0"),
