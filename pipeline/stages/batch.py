@@ -133,11 +133,11 @@ class BatchOptions:
         try:
             pattern = re.compile(self.group_by)
         except re.error as err:
-            msg = f"--group-by {self.group_by!r} is no regular expression: {err}"
-            raise UsageError(msg) from None
+            msg = f"group_by {self.group_by!r} is no regular expression: {err}"
+            raise UsageError(msg, option="group_by") from None
         if "task" not in pattern.groupindex:
-            msg = f"--group-by {self.group_by!r} has no group named task: (?P<task>...)"
-            raise UsageError(msg)
+            msg = f"group_by {self.group_by!r} has no group named task: (?P<task>...)"
+            raise UsageError(msg, option="group_by")
         return pattern
 
     def fingerprint_parameters(self) -> dict[str, Any]:

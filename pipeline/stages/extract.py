@@ -114,8 +114,8 @@ def read_recordings(
     """
     options = options or ExtractOptions()
     if not 0 < options.fps <= MAX_FPS:  # also false for nan
-        msg = f"--fps must be positive and at most {MAX_FPS:g}, got {options.fps}"
-        raise UsageError(msg)
+        msg = f"fps must be positive and at most {MAX_FPS:g}, got {options.fps}"
+        raise UsageError(msg, option="fps")
     found = find_recordings([Path(s) for s in sources])
     recordings = found.recordings
     read_options = ReadOptions(topic=options.topic, fps=options.fps)

@@ -34,7 +34,7 @@ R = TypeVar("R")
 CONNECT_TIMEOUT_S: Final = 10.0
 """Seconds to wait for a Dask scheduler to answer (Dask retries a refused connection)."""
 
-_CLUSTER_EXTRA: Final = "--scheduler needs the cluster extra: pip install 'ttm-pipe[cluster]'"
+_CLUSTER_EXTRA: Final = "scheduler needs the cluster extra: pip install 'ttm-pipe[cluster]'"
 
 # What BLAS (OpenBLAS, MKL) and OpenMP read when they load.
 _THREAD_VARIABLES: Final = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
@@ -54,8 +54,8 @@ def default_jobs() -> int:
 def _checked(jobs: int | None) -> int:
     jobs = default_jobs() if jobs is None else jobs
     if jobs < 1:
-        msg = f"--jobs must be at least 1, got {jobs}"
-        raise UsageError(msg)
+        msg = f"jobs must be at least 1, got {jobs}"
+        raise UsageError(msg, option="jobs")
     return jobs
 
 
@@ -127,15 +127,15 @@ def _on_cluster(
     try:
         import distributed  # noqa: PLC0415 - the optional cluster extra, loaded when asked for
     except ImportError as err:
-        raise UsageError(_CLUSTER_EXTRA) from err
+        raise UsageError(_CLUSTER_EXTRA, option="scheduler") from err
     # distributed is typed in part: Client(), as_completed() and cancel() are not annotated.
     try:
         client = distributed.Client(  # type: ignore[no-untyped-call]
             address, timeout=timeout, set_as_default=False
         )
     except (OSError, ValueError) as err:  # nothing answers there; not an address at all
-        msg = f"--scheduler {address}: no Dask scheduler reached: {err}"
-        raise UsageError(msg) from err
+        msg = f"scheduler {address}: no Dask scheduler reached: {err}"
+        raise UsageError(msg, option="scheduler") from err
     results: dict[int, R] = {}
     # as_completed gathers the results through the current client: this one, here only.
     with client, client.as_current():

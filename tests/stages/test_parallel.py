@@ -96,7 +96,7 @@ def test_an_error_in_a_worker_reaches_the_caller_and_the_items_not_started_are_c
 
 @pytest.mark.parametrize("jobs", [0, -1])
 def test_fewer_than_one_job_is_a_usage_error(jobs: int) -> None:
-    message = f"^--jobs must be at least 1, got {jobs}$"
+    message = f"^jobs must be at least 1, got {jobs}$"  # the CLI says --jobs
     with pytest.raises(UsageError, match=message):
         run_parallel(square_and_pid, ITEMS, jobs=jobs)
     with pytest.raises(UsageError, match=message):
@@ -139,14 +139,14 @@ def test_an_input_error_on_a_dask_worker_reaches_the_caller_with_its_fields(
 def test_an_unreachable_scheduler_is_a_usage_error_naming_it() -> None:
     began = time.perf_counter()
     with pytest.raises(
-        UsageError, match=r"^--scheduler tcp://127\.0\.0\.1:1: no Dask scheduler reached: "
+        UsageError, match=r"^scheduler tcp://127\.0\.0\.1:1: no Dask scheduler reached: "
     ):
         run_parallel(square_and_pid, ITEMS, scheduler="tcp://127.0.0.1:1", connect_timeout=0.5)
     assert time.perf_counter() - began < 5
 
 
 def test_a_scheduler_address_without_a_port_is_a_usage_error_naming_it() -> None:
-    with pytest.raises(UsageError, match=r"^--scheduler nowhere: no Dask scheduler reached: "):
+    with pytest.raises(UsageError, match=r"^scheduler nowhere: no Dask scheduler reached: "):
         run_parallel(square_and_pid, ITEMS, scheduler="nowhere")
 
 
@@ -156,6 +156,6 @@ def test_a_scheduler_without_distributed_installed_names_the_extra(
     monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` fails
     with pytest.raises(UsageError) as caught:
         run_parallel(square_and_pid, ITEMS, scheduler="tcp://127.0.0.1:8786")
-    assert str(caught.value) == (
+    assert caught.value.flagged() == (
         "--scheduler needs the cluster extra: pip install 'ttm-pipe[cluster]'"
     )
