@@ -326,10 +326,10 @@ def _drive(
     data: Dataset, order: Sequence[int], config: LearningConfig, keep: set[int], progress: Progress
 ) -> Run:
     run, watch = Run(), Stopwatch()
-    learner = Learner(data.prepared, config)
     how = "warm" if config.warm_start else "cold"
     task = progress.add_task(f"(b) {data.name}: batched, {how}", total=len(order))
     with instrumented(watch, run.plans):
+        learner = Learner(data.prepared, config)  # inside: it makes its (timed) assigners
         for step, index in enumerate(order, start=1):
             times, run.scores[step] = _step(learner, index, data, watch, step)
             run.steps.append(times)

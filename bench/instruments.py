@@ -1,11 +1,12 @@
 """What the benchmark measures with: a stopwatch and timed stand-ins for the library's calls.
 
 The learner's parts are timed where it calls them: :func:`instrumented` binds the names
-:mod:`pipeline.model.learning` calls (``fit_sweeps``, ``allen_degrees_of``,
-``assign_sttcs``, ``find_subtasks``) to timed wrappers of the same functions for the
-length of a block, so that the library's own code path runs, unchanged, and the bench
-reads the seconds off. The fit of (a) is timed through ``fit_apkm``'s ``map`` argument
-(:class:`TimedMap`), which runs the fitter calls and nothing else.
+:mod:`pipeline.model.learning` calls (``fit_sweeps``, ``allen_degrees_of``, the
+``GreedyAssigner`` it makes per method, ``find_subtasks``) to timed wrappers of the
+same functions for the length of a block, so that the library's own code path runs,
+unchanged, and the bench reads the seconds off. The fit of (a) is timed through
+``fit_apkm``'s ``map`` argument (:class:`TimedMap`), which runs the fitter calls and
+nothing else.
 """
 
 from __future__ import annotations
@@ -23,8 +24,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.model import learning
+from pipeline.model.constraints import STTC, Dropped, PairDegrees
 from pipeline.model.fuzzy import allen_degrees_of
-from pipeline.model.inference import assign_sttcs, find_subtasks
+from pipeline.model.inference import DEFAULT_TAU, GreedyAssigner, find_subtasks
 from pipeline.model.mixture import Mixture, MixtureConfig
 from pipeline.model.mixture.batched import SweepFits, fit_sweeps
 
@@ -135,11 +137,20 @@ def instrumented(watch: Stopwatch, plans: Counter[str]) -> contextlib.AbstractCo
         plans.update(plan_of(b, a) for b, a in zip(before, found[1], strict=True))
         return found
 
+    class TimedAssigner(GreedyAssigner):
+        """The learner's assigner (one per method), each ``assign`` timed."""
+
+        def assign(
+            self, degrees: Sequence[PairDegrees], tau: float = DEFAULT_TAU
+        ) -> tuple[tuple[STTC, ...], tuple[Dropped, ...]]:
+            with watch.timing("assign"):
+                return super().assign(degrees, tau)
+
     return patched(
         learning,
         fit_sweeps=fit,
         allen_degrees_of=watch.wrap("degrees", allen_degrees_of),
-        assign_sttcs=watch.wrap("assign", assign_sttcs),
+        GreedyAssigner=TimedAssigner,
         find_subtasks=watch.wrap("subtasks", find_subtasks),
     )
 
