@@ -120,8 +120,9 @@ def test_fps_29_97_gives_times_of_the_exact_frame_rate(tmp_path: Path) -> None:
 def test_fps_that_is_not_positive_and_finite_is_a_usage_error(fps: float, tmp_path: Path) -> None:
     path = write_labels(tmp_path / "take_0.json", KIT_DEMO_LABELS)
 
-    with pytest.raises(UsageError, match="--fps"):
+    with pytest.raises(UsageError, match=r"^fps must be positive") as err:
         extract([path], tmp_path / "k.parquet", ExtractOptions(fps=fps), show_progress=False)
+    assert err.value.flagged().startswith("--fps must be positive")  # as the CLI says it
 
 
 def test_null_action_is_read_as_unknown(tmp_path: Path) -> None:
