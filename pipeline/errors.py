@@ -118,6 +118,10 @@ class InfeasibleError(PipelineError):
         self.conflicts = conflicts
         super().__init__(message)
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickle by the message and the conflicts (see the module docstring)."""
+        return (type(self), (str(self), self.conflicts))
+
 
 class SpecError(PipelineError):
     """A task spec that is well-formed but names things that do not exist, or is void."""

@@ -209,15 +209,9 @@ class GreedyAssigner:
                 self._outcomes.append(journal)
                 chosen.append(position)
                 continue
-            culprits = tuple(chosen[i] for i in sorted(conflict - {tag}))
-            if not culprits:
-                # Not reached: one atomic edge cannot empty an otherwise universal
-                # network. Kept so that a Dropped always names what it conflicts with.
-                actions = {candidate.a1, candidate.a2}
-                culprits = tuple(
-                    c for c in chosen if actions & {candidates[c].a1, candidates[c].a2}
-                ) or tuple(chosen)
-            self._outcomes.append(culprits)
+            # Never empty: one atomic relation alone is satisfiable, so an emptied edge
+            # always owes something to a chosen STTC (the property tests hold this).
+            self._outcomes.append(tuple(chosen[i] for i in sorted(conflict - {tag})))
         dropped = [
             Dropped(candidates[i], tuple(candidates[c] for c in o))
             for i, o in enumerate(self._outcomes)

@@ -51,7 +51,6 @@ __all__ = [
     "Demonstration",
     "Execution",
     "HandOrderSearch",
-    "PointIndex",
     "Points",
     "enumerate_executions",
     "execution_network",

@@ -44,8 +44,8 @@ from pipeline.model.allen import (
 from pipeline.model.apkm import keypoint_differences
 from pipeline.model.baseline import relation_counts
 from pipeline.model.occurrences import occurrence_ids
-from pipeline.model.planner import Demonstration, Execution, PointIndex, execution_network
-from pipeline.model.stn import TemporalNetwork
+from pipeline.model.planner import Demonstration, Execution, execution_network
+from pipeline.model.stn import PointIndex, TemporalNetwork
 from pipeline.model.subtasks import find_partition, subtask_precedences
 from pipeline.model.taskspec import TaskSpec
 from pipeline.model.timebase import NS_PER_S

@@ -24,11 +24,11 @@ from pipeline.io.taskspec import read_task_spec
 from pipeline.model.planner import (
     Demonstration,
     Execution,
-    PointIndex,
     enumerate_executions,
     execution_network,
     sample_demonstrations,
 )
+from pipeline.model.stn import PointIndex
 from pipeline.model.taskspec import TaskSpec, task_spec
 
 POURING = Path(__file__).parents[2] / "sample_logs" / "specs" / "pouring.toml"
