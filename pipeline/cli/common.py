@@ -19,9 +19,7 @@ import typer
 from typer.core import TyperGroup
 
 from pipeline._version import __version__
-from pipeline.defaults import (
-    Method,
-)
+from pipeline.defaults import Fitter, Method
 from pipeline.errors import InputError, PipelineError, UsageError
 
 if TYPE_CHECKING:
@@ -134,8 +132,18 @@ MethodOption = Annotated[
     Method, typer.Option(help="apkm: fuzzy relations; symbolic: the crisp baseline.")
 ]
 Methods = Annotated[str, typer.Option(help="Methods, comma-separated.")]
+FitterOption = Annotated[
+    Fitter,
+    typer.Option(help="batched: numpy EM over all sets at once; sklearn: the reference."),
+]
+KeypointsArgument = Annotated[Path, typer.Argument(help="Keypoint table.", show_default=False)]
 Topic = Annotated[str, typer.Option(help="Annotation topic in ROS and MCAP recordings.")]
 Fps = Annotated[float, typer.Option(help="Frame rate of KIT Bimanual Actions label files.")]
+
+
+def _items(text: str) -> tuple[str, ...]:
+    """The items of a comma-separated option (``--ignore``, ``--methods``), blanks left out."""
+    return tuple(x.strip() for x in text.split(",") if x.strip())
 
 
 def _output(help_text: str) -> Any:  # noqa: ANN401 - typer's OptionInfo

@@ -22,6 +22,7 @@ from pipeline.cli.common import (
     _count,
     _exist,
     _handle_errors,
+    _items,
     _jobs,
     _occurrences,
     _output,
@@ -67,7 +68,7 @@ def sweep_command(
     _exist(*apkm, *truth)
     from pipeline.stages.sweep import parse_grid, sweep
 
-    chosen = [m.strip() for m in methods.split(",") if m.strip()]
+    chosen = list(_items(methods))
     if unknown := [m for m in chosen if m not in METHODS]:
         msg = f"unknown method {unknown[0]!r}; choose apkm and/or symbolic"
         raise UsageError(msg)
@@ -176,14 +177,12 @@ def evaluate_command(
     options = EvaluateOptions(
         scenarios=scenarios,
         demos=demos,
-        methods=cast(
-            "tuple[Method, ...]", tuple(m.strip() for m in methods.split(",") if m.strip())
-        ),
+        methods=cast("tuple[Method, ...]", _items(methods)),
         seed=seed,
         tau=DEFAULT_TAU if tau is None else tau,
         epsilon=DEFAULT_EPSILON if epsilon is None else epsilon,
         min_std=DEFAULT_MIN_STD if min_std is None else min_std,
-        ignore=tuple(x.strip() for x in ignore.split(",") if x.strip()),
+        ignore=_items(ignore),
         cold=cold,
         occurrences=occurrences,
     )
@@ -295,7 +294,7 @@ def batch_command(
     from pipeline.stages.fit import FitOptions
     from pipeline.stages.infer import InferOptions
 
-    labels = tuple(x.strip() for x in ignore.split(",") if x.strip())
+    labels = _items(ignore)
     options = BatchOptions(
         group_by=group_by,
         extract=ExtractOptions(topic=topic, fps=fps, skip_invalid=skip_invalid),

@@ -12,9 +12,11 @@ import typer
 
 from pipeline.cli.common import (
     Epsilon,
+    FitterOption,
     Fps,
     GmmSeed,
     Ignore,
+    KeypointsArgument,
     MethodOption,
     MinStd,
     Tau,
@@ -22,6 +24,7 @@ from pipeline.cli.common import (
     _count,
     _exist,
     _handle_errors,
+    _items,
     _jobs,
     _occurrences,
     _output,
@@ -37,7 +40,6 @@ from pipeline.defaults import (
     DEFAULT_TARGET_MIN_STD,
     DEFAULT_TAU,
     DEFAULT_TOPIC,
-    Fitter,
     OrderKey,
 )
 from pipeline.errors import UsageError
@@ -103,15 +105,12 @@ def extract_command(
 @app.command("fit")
 @_handle_errors
 def fit_command(
-    keypoints: Annotated[Path, typer.Argument(help="Keypoint table.", show_default=False)],
+    keypoints: KeypointsArgument,
     output: Annotated[Path, _output("APKM file to write (.json).")],
     ignore: Ignore = ",".join(DEFAULT_IGNORE),
     min_std: MinStd = DEFAULT_MIN_STD,
     seed: GmmSeed = 0,
-    fitter: Annotated[
-        Fitter,
-        typer.Option(help="batched: numpy EM over all sets at once; sklearn: the reference."),
-    ] = "batched",
+    fitter: FitterOption = "batched",
     jobs: Annotated[
         int | None, _jobs("Worker processes to fit in.", "all cores with --fitter sklearn, else 1")
     ] = None,
@@ -128,7 +127,7 @@ def fit_command(
     _exist(keypoints)
     from pipeline.stages.fit import FitOptions, fit
 
-    labels = tuple(x.strip() for x in ignore.split(",") if x.strip())
+    labels = _items(ignore)
     options = FitOptions(
         ignore=labels, min_std=min_std, seed=seed, fitter=fitter, occurrences=occurrences
     )

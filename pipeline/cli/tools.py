@@ -11,6 +11,7 @@ from typing import Annotated
 import typer
 
 from pipeline.cli.common import (
+    KeypointsArgument,
     Topic,
     _count,
     _exist,
@@ -66,7 +67,7 @@ def synth_command(
 @app.command("timeline")
 @_handle_errors
 def timeline_command(
-    keypoints: Annotated[Path, typer.Argument(help="Keypoint table.", show_default=False)],
+    keypoints: KeypointsArgument,
     output: Annotated[Path, _output("Picture to write (.png, .svg or .pdf).")],
     demo: Annotated[
         list[str] | None,

@@ -12,13 +12,16 @@ import typer
 
 from pipeline.cli.common import (
     Epsilon,
+    FitterOption,
     GmmSeed,
     Ignore,
+    KeypointsArgument,
     MethodOption,
     MinStd,
     Tau,
     _exist,
     _handle_errors,
+    _items,
     _occurrences,
     _say,
     app,
@@ -29,7 +32,6 @@ from pipeline.defaults import (
     DEFAULT_IGNORE,
     DEFAULT_MIN_STD,
     DEFAULT_TAU,
-    Fitter,
 )
 
 __all__: list[str] = []
@@ -38,7 +40,7 @@ __all__: list[str] = []
 @app.command("validate")
 @_handle_errors
 def validate_command(
-    keypoints: Annotated[Path, typer.Argument(help="Keypoint table.", show_default=False)],
+    keypoints: KeypointsArgument,
     output: Annotated[
         Path,
         typer.Option(
@@ -67,10 +69,7 @@ def validate_command(
     ignore: Ignore = ",".join(DEFAULT_IGNORE),
     min_std: MinStd = DEFAULT_MIN_STD,
     seed: GmmSeed = 0,
-    fitter: Annotated[
-        Fitter,
-        typer.Option(help="batched: numpy EM over all sets at once; sklearn: the reference."),
-    ] = "batched",
+    fitter: FitterOption = "batched",
     occurrences: Annotated[bool, _occurrences()] = False,
 ) -> None:
     """Cross-validate the learned model on held-out demonstrations (no truth needed)."""
@@ -84,7 +83,7 @@ def validate_command(
         method=method,
         epsilon=epsilon,
         tau=tau,
-        ignore=tuple(x.strip() for x in ignore.split(",") if x.strip()),
+        ignore=_items(ignore),
         min_std=min_std,
         seed=seed,
         fitter=fitter,
