@@ -404,15 +404,17 @@ def test_the_chosen_sttcs_have_integer_endpoints_that_realise_them(
     assert realisable(actions, chosen)
 
 
-@settings(max_examples=80, deadline=None)
-@given(
-    st.integers(2, 5).flatmap(
-        lambda n: st.dictionaries(
-            st.tuples(st.integers(0, n - 1), st.integers(0, n - 1)).filter(lambda e: e[0] < e[1]),
-            st.sampled_from(RELATIONS),
-        )
+# Networks of single relations on up to 5 actions: (x, y) with x < y -> its relation.
+ATOMIC_NETWORKS = st.integers(2, 5).flatmap(
+    lambda n: st.dictionaries(
+        st.tuples(st.integers(0, n - 1), st.integers(0, n - 1)).filter(lambda e: e[0] < e[1]),
+        st.sampled_from(RELATIONS),
     )
 )
+
+
+@settings(max_examples=80, deadline=None)
+@given(ATOMIC_NETWORKS)
 def test_path_consistent_agrees_with_the_naive_fixpoint(
     edges: dict[tuple[int, int], Relation],
 ) -> None:
@@ -423,14 +425,7 @@ def test_path_consistent_agrees_with_the_naive_fixpoint(
 
 
 @settings(max_examples=80, deadline=None)
-@given(
-    st.integers(2, 5).flatmap(
-        lambda n: st.dictionaries(
-            st.tuples(st.integers(0, n - 1), st.integers(0, n - 1)).filter(lambda e: e[0] < e[1]),
-            st.sampled_from(RELATIONS),
-        )
-    )
-)
+@given(ATOMIC_NETWORKS)
 def test_the_closure_is_the_naive_fixpoint_or_names_the_contradiction(
     edges: dict[tuple[int, int], Relation],
 ) -> None:
