@@ -18,7 +18,7 @@ worker processes.
   and scikit-learn; the fitter calls are timed alone (:class:`instruments.TimedMap`),
   the keypoint differences apart.
 - (b) Learning scenario 0 of motor_disassembly, a
-  :class:`~pipeline.model.learning.Learner` driven step by step (fit, infer and score of
+  :class:`~pipeline.model.evaluation.learning.Learner` driven step by step (fit, infer and score of
   both methods after each demonstration, its parts timed where it calls them:
   :func:`instruments.instrumented`): warm-started batched fits against scikit-learn's
   cold ones, the latter measured at every 10th step and extrapolated unless
@@ -68,12 +68,18 @@ from pipeline.io.atomic import atomic_output
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
 from pipeline.model.apkm import fit_apkm, keypoint_differences
-from pipeline.model.learning import Learner, LearningConfig, Prepared, prepare, scenario_order
+from pipeline.model.evaluation.learning import (
+    Learner,
+    LearningConfig,
+    Prepared,
+    prepare,
+    scenario_order,
+)
+from pipeline.model.evaluation.scoring import score, truth_closure
+from pipeline.model.evaluation.truth import Truth, normalise
 from pipeline.model.mixture import Mixture, MixtureConfig, fit_each
 from pipeline.model.mixture.batched import fit_mixtures
-from pipeline.model.scoring import score, truth_closure
 from pipeline.model.timebase import NS_PER_S
-from pipeline.model.truth import Truth, normalise
 from pipeline.stages.fit import DEFAULT_IGNORE
 from pipeline.stages.parallel import default_jobs, parallel_map
 from pipeline.stages.progress import progress_bar

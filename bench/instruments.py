@@ -1,7 +1,7 @@
 """What the benchmark measures with: a stopwatch and timed stand-ins for the library's calls.
 
 The learner's parts are timed where it calls them: :func:`instrumented` binds the names
-:mod:`pipeline.model.learning` calls (``fit_sweeps``, ``allen_degrees_of``, the
+:mod:`pipeline.model.evaluation.learning` calls (``fit_sweeps``, ``allen_degrees_of``, the
 ``GreedyAssigner`` it makes per method, ``find_subtasks``) to timed wrappers of the
 same functions for the length of a block, so that the library's own code path runs,
 unchanged, and the bench reads the seconds off. The fit of (a) is timed through
@@ -23,12 +23,12 @@ from typing import ParamSpec, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeline.model import learning
-from pipeline.model.constraints import STTC, Dropped, PairDegrees
-from pipeline.model.fuzzy import allen_degrees_of
-from pipeline.model.inference import DEFAULT_TAU, GreedyAssigner, find_subtasks
+from pipeline.model.constraints.inference import DEFAULT_TAU, GreedyAssigner, find_subtasks
+from pipeline.model.constraints.task import STTC, Dropped, PairDegrees
+from pipeline.model.evaluation import learning
 from pipeline.model.mixture import Mixture, MixtureConfig
 from pipeline.model.mixture.batched import SweepFits, fit_sweeps
+from pipeline.model.relations.fuzzy import allen_degrees_of
 
 __all__ = ["Stopwatch", "TimedMap", "instrumented", "patched", "peak_kib", "plan_of"]
 
@@ -118,7 +118,7 @@ def plan_of(before: SweepFits | None, after: SweepFits | None) -> str:
 
 
 def instrumented(watch: Stopwatch, plans: Counter[str]) -> contextlib.AbstractContextManager[None]:
-    """Time the calls a :class:`~pipeline.model.learning.Learner` makes, for the block.
+    """Time the calls a :class:`~pipeline.model.evaluation.learning.Learner` makes, for the block.
 
     The labels are ``fit``, ``degrees``, ``assign`` and ``subtasks``; ``plans`` counts
     how each set given to ``fit_sweeps`` was fitted (:func:`plan_of`).

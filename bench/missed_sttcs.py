@@ -18,9 +18,15 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from pipeline.io.truth import read_truth
-from pipeline.model.allen import Relation
-from pipeline.model.learning import METHODS, Learner, LearningConfig, prepare, scenario_order
-from pipeline.model.scoring import closure_of, score
+from pipeline.model.evaluation.learning import (
+    METHODS,
+    Learner,
+    LearningConfig,
+    prepare,
+    scenario_order,
+)
+from pipeline.model.evaluation.scoring import closure_of, score
+from pipeline.model.relations.allen import Relation
 from pipeline.stages.evaluate import DEFAULT_DEMOS
 from pipeline.stages.extract import read_recordings
 from pipeline.stages.fit import (

@@ -11,7 +11,7 @@ whose subtasks and precedences are right, over the clean benchmarks and over the
 ones with boundary noise up to 0.2 s, and at 0.3 s apart.
 
 The paper's point degrees are written out here, apart from
-:mod:`pipeline.model.fuzzy`, since the package no longer computes them: components
+:mod:`pipeline.model.relations.fuzzy`, since the package no longer computes them: components
 whose mean lies inside the margin are dropped and their weight goes to ``equals``; the
 others are integrated over the whole line.
 
@@ -33,14 +33,14 @@ from scipy.special import ndtr
 
 from pipeline.io.apkm import read_apkm
 from pipeline.io.truth import read_truth
-from pipeline.model.allen import KEYPOINTS, RELATIONS, Relation, point_conditions
 from pipeline.model.apkm import APKM, PairModel
-from pipeline.model.constraints import PairDegrees, TaskConstraints
-from pipeline.model.fuzzy import point_degrees
-from pipeline.model.inference import assign_sttcs, find_subtasks, pair_degrees
+from pipeline.model.constraints.inference import assign_sttcs, find_subtasks, pair_degrees
+from pipeline.model.constraints.task import PairDegrees, TaskConstraints
+from pipeline.model.evaluation.scoring import score
+from pipeline.model.evaluation.truth import Truth
 from pipeline.model.mixture import Mixture
-from pipeline.model.scoring import score
-from pipeline.model.truth import Truth
+from pipeline.model.relations.allen import KEYPOINTS, RELATIONS, Relation, point_conditions
+from pipeline.model.relations.fuzzy import point_degrees
 
 EPS = 0.1
 ROOT = Path(__file__).resolve().parent.parent

@@ -2,7 +2,7 @@
 
 Per sample set, the BIC of each fitter's mixture (:func:`~pipeline.model.mixture.bic`
 on the set itself, for both); per action pair, the largest difference between the 13
-fuzzy Allen degrees (:func:`~pipeline.model.fuzzy.allen_degrees_of`) of its four
+fuzzy Allen degrees (:func:`~pipeline.model.relations.fuzzy.allen_degrees_of`) of its four
 mixtures from either fitter. The figures and their bars are those of issue 5, item 2,
 and of ``tests/model/test_batched_mixture.py``.
 """
@@ -19,11 +19,11 @@ from numpy.typing import NDArray
 
 from instruments import peak_kib
 from pipeline.io.keypoints import read_keypoints
-from pipeline.model.allen import KEYPOINTS
 from pipeline.model.apkm import PairModel
-from pipeline.model.fuzzy import allen_degrees_of
-from pipeline.model.learning import Prepared, prepare
+from pipeline.model.evaluation.learning import Prepared, prepare
 from pipeline.model.mixture import Mixture, MixtureConfig, bic, fit_each
+from pipeline.model.relations.allen import KEYPOINTS
+from pipeline.model.relations.fuzzy import allen_degrees_of
 from pipeline.model.timebase import NS_PER_S
 from pipeline.stages.fit import DEFAULT_IGNORE, learning_observations
 

@@ -27,7 +27,7 @@ from pipeline.io.apkm import read_apkm
 from pipeline.io.constraints import read_constraints
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
-from pipeline.model.scoring import score
+from pipeline.model.evaluation.scoring import score
 from whole import ttm_run
 
 SPEC: Final = Path(__file__).with_name("specs") / "cereals.toml"

@@ -7,7 +7,7 @@
 ('contains', 1.0)
 
 The command-line stages run the same functions (:func:`pipeline.stages.fit.fit_table`,
-:func:`pipeline.model.inference.infer_constraints`); :meth:`TaskModel.save` writes the
+:func:`pipeline.model.constraints.inference.infer_constraints`); :meth:`TaskModel.save` writes the
 same ``apkm.json`` and ``constraints.json`` as ``ttm-pipe fit`` and ``ttm-pipe infer``.
 """
 
@@ -33,12 +33,12 @@ from pipeline.io.apkm import read_apkm, write_apkm
 from pipeline.io.constraints import read_constraints, write_constraints
 from pipeline.io.inputs import input_ref
 from pipeline.io.keypoints import keypoint_frame, keypoint_schema, read_keypoints, table_violations
-from pipeline.model.allen import Relation, converse
 from pipeline.model.apkm import APKM
-from pipeline.model.constraints import SSTTC, Method, TaskConstraints
-from pipeline.model.inference import infer_constraints
-from pipeline.model.plan import Plan
-from pipeline.model.validation import DEFAULT_FRACTIONS, Validation
+from pipeline.model.constraints.inference import infer_constraints
+from pipeline.model.constraints.task import SSTTC, Method, TaskConstraints
+from pipeline.model.evaluation.validation import DEFAULT_FRACTIONS, Validation
+from pipeline.model.planning.plan import Plan
+from pipeline.model.relations.allen import Relation, converse
 from pipeline.stages.batch import BatchOptions, BatchResult
 from pipeline.stages.batch import batch as batch_stage
 from pipeline.stages.extract import read_recordings

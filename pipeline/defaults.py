@@ -5,7 +5,7 @@ values, and a command imports its stage (numpy, pandas, scikit-learn) only when 
 runs, so that ``--help``, ``--version`` and an error in the command line cost a
 fraction of a second (``tests/test_startup.py`` holds this). The modules that use a
 default import it from here and export it under the same name, where it belongs to a
-paper concept (:data:`DEFAULT_TAU` is also ``pipeline.model.inference.DEFAULT_TAU``).
+paper concept (:data:`DEFAULT_TAU` is also ``pipeline.model.constraints.inference.DEFAULT_TAU``).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ OrderKey = Literal["best", "observed", "id"]
 """How the planner orders a hand's actions where no constraint does. ``observed``:
 subtask by subtask, the subtasks by the mean start of their actions, and within a
 subtask by mean start. ``best``: every order of the subtasks that the model's subtask
-precedences allow (up to ``pipeline.model.plan.MAX_SUBTASK_ORDERS``), keeping the plan
+precedences allow (up to ``pipeline.model.planning.plan.MAX_SUBTASK_ORDERS``), keeping the plan
 that meets its targets best. ``id``: by action id."""
 
 RecordingFormat = Literal["mcap", "mcap-json", "ros2", "ros2-mcap", "ros1", "csv", "bimacs"]

@@ -23,7 +23,7 @@ from pipeline import TaskModel
 from pipeline.errors import InputError, UsageError
 from pipeline.io.writers import write_csv
 from pipeline.model.actions import Observation
-from pipeline.model.allen import RELATIONS, Relation, converse
+from pipeline.model.relations.allen import RELATIONS, Relation, converse
 from pipeline.stages.extract import extract
 
 Cli = Callable[..., Result]

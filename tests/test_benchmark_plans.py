@@ -4,7 +4,7 @@ Each benchmark is learned once per module from its MCAP rendition, as in
 ``tests/test_benchmarks.py``, and planned once per order key. The checks do not use the
 planner's own machinery: the crisp classifier for the STTCs, plain comparisons for hands
 and durations, and a linear program written here (``scipy.optimize.linprog``, not
-:func:`pipeline.model.stn.best_timing`) for how well the targets can be met.
+:func:`pipeline.model.planning.stn.best_timing`) for how well the targets can be met.
 """
 
 from __future__ import annotations
@@ -21,9 +21,16 @@ from scipy.optimize import linprog
 
 import pipeline
 from pipeline.model.actions import HANDS
-from pipeline.model.allen import classify, point_conditions
-from pipeline.model.constraints import TaskConstraints
-from pipeline.model.plan import ORDER_KEYS, OrderKey, Plan, PlanConfig, PlanTarget, plan_task
+from pipeline.model.constraints.task import TaskConstraints
+from pipeline.model.planning.plan import (
+    ORDER_KEYS,
+    OrderKey,
+    Plan,
+    PlanConfig,
+    PlanTarget,
+    plan_task,
+)
+from pipeline.model.relations.allen import classify, point_conditions
 from pipeline.stages.extract import extract
 
 SAMPLE_LOGS = Path(__file__).resolve().parent.parent / "sample_logs"

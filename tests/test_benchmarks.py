@@ -16,8 +16,8 @@ import pytest
 import pipeline
 from pipeline import TaskModel
 from pipeline.io.truth import read_truth
-from pipeline.model.scoring import score
-from pipeline.model.truth import Truth
+from pipeline.model.evaluation.scoring import score
+from pipeline.model.evaluation.truth import Truth
 from pipeline.stages.extract import extract
 
 SAMPLE_LOGS = Path(__file__).resolve().parent.parent / "sample_logs"

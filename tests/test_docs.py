@@ -135,8 +135,8 @@ def test_the_design_document_names_only_files_and_functions_that_exist() -> None
 
 
 def test_a_moved_module_or_function_is_not_resolved() -> None:
-    assert resolves("pipeline.model.allen.point_conditions")
-    assert not resolves("pipeline.model.allen.no_such_function")
+    assert resolves("pipeline.model.relations.allen.point_conditions")
+    assert not resolves("pipeline.model.relations.allen.no_such_function")
     assert not resolves("pipeline.model.no_such_module")
 
 

@@ -29,8 +29,12 @@ def test_an_import_outside_the_list_breaks_the_contract_naming_module_and_line()
     g = graph(
         ("pipeline.model.timebase", "math", 3),
         ("pipeline.model.timebase", "json", 4),
-        ("pipeline.model.fuzzy", "numpy", 5),
-        ("pipeline.model.fuzzy", "pipeline.defaults", 6),  # the root package: layers' job
+        ("pipeline.model.relations.fuzzy", "numpy", 5),
+        (
+            "pipeline.model.relations.fuzzy",
+            "pipeline.defaults",
+            6,
+        ),  # the root package: layers' job
         ("pipeline.io.apkm", "json", 7),  # not a source module
     )
     check = contract(["math", "numpy"]).check(g, verbose=False)

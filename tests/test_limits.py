@@ -30,7 +30,7 @@ from pipeline.limits import (
 )
 from pipeline.model.actions import Observation
 from pipeline.model.apkm import DurationStats
-from pipeline.model.constraints import TaskConstraints
+from pipeline.model.constraints.task import TaskConstraints
 from pipeline.stages import extract as extract_stage
 from pipeline.stages.plan import PlanOptions, plan_model
 

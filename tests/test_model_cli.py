@@ -37,9 +37,9 @@ from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import write_truth
 from pipeline.io.writers import write_csv
 from pipeline.model.actions import Observation
-from pipeline.model.allen import KEYPOINTS, mirror
+from pipeline.model.evaluation.truth import Truth, TruthConstraint
 from pipeline.model.mixture import DEFAULT_MIN_STD
-from pipeline.model.truth import Truth, TruthConstraint
+from pipeline.model.relations.allen import KEYPOINTS, mirror
 from pipeline.stages.extract import extract
 from pipeline.stages.fit import fit, fit_table
 

@@ -19,7 +19,7 @@ from typer.testing import Result
 
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.taskspec import read_task_spec
-from pipeline.model.planner import sample_demonstrations
+from pipeline.model.synthesis.executions import sample_demonstrations
 from pipeline.model.timebase import NS_PER_S
 from pipeline.stages import synth as synth_stage
 from pipeline.stages.synth import DEMO_SPACING_S, EPOCH_S, FORMATS, SynthOptions

@@ -16,9 +16,9 @@ import pytest
 
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
-from pipeline.model.allen import Relation, converse
-from pipeline.model.learning import prepare
-from pipeline.model.validation import Violations, check_relations
+from pipeline.model.evaluation.learning import prepare
+from pipeline.model.evaluation.validation import Violations, check_relations
+from pipeline.model.relations.allen import Relation, converse
 from pipeline.stages.extract import extract
 from pipeline.stages.fit import DEFAULT_IGNORE, kept_observations, observation_columns
 

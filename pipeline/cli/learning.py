@@ -276,7 +276,7 @@ def plan_command(
 ) -> None:
     """Plan start and duration of each action on its hand, meeting the learned constraints."""
     _exist(constraints)
-    from pipeline.model.plan import ssttcs_within_one_std
+    from pipeline.model.planning.plan import ssttcs_within_one_std
     from pipeline.stages.plan import PlanOptions, parse_actions, parse_durations, parse_hands, plan
 
     options = PlanOptions(

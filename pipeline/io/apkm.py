@@ -32,7 +32,6 @@ from pipeline.io.inputs import InputRef
 from pipeline.io.jsonartefact import json_artefact_text, plain, read_json_artefact
 from pipeline.io.tables import read_tagged_table
 from pipeline.limits import MAX_MODEL_SECONDS, MAX_SAMPLES_FILE_BYTES
-from pipeline.model.allen import KEYPOINTS, Keypoints
 from pipeline.model.apkm import (
     APKM,
     NS_DECIMALS,
@@ -42,6 +41,7 @@ from pipeline.model.apkm import (
     Support,
 )
 from pipeline.model.mixture import Mixture
+from pipeline.model.relations.allen import KEYPOINTS, Keypoints
 
 __all__ = [
     "APKM_CONTRACT",

@@ -9,9 +9,9 @@ from typing import Any, Final, cast
 from pipeline.errors import InputError
 from pipeline.io.apkm import check_seconds, duration_document, read_durations
 from pipeline.io.jsonartefact import plain, read_json_artefact, write_json_artefact
-from pipeline.model.allen import RELATIONS, Relation
-from pipeline.model.constraints import SSTTC, STTC, Dropped, PairDegrees, TaskConstraints
-from pipeline.model.subtasks import SEPARATING, Merge
+from pipeline.model.constraints.subtasks import SEPARATING, Merge
+from pipeline.model.constraints.task import SSTTC, STTC, Dropped, PairDegrees, TaskConstraints
+from pipeline.model.relations.allen import RELATIONS, Relation
 
 __all__ = ["CONSTRAINTS_CONTRACT", "read_constraints", "write_constraints"]
 

@@ -105,7 +105,7 @@ def run_key(run: Mapping[str, Any]) -> str:
 
 
 def evaluation_table(rows: Sequence[Mapping[str, Any]], run: Mapping[str, Any]) -> pa.Table:
-    """Build a score table of ``rows`` (:meth:`~pipeline.model.learning.StepResult.metrics`).
+    """Build a score table of ``rows`` (``StepResult.metrics`` of a learning scenario).
 
     Rows are sorted by the contract's ``sort_by``; the run's inputs, parameters and key
     go into the metadata.

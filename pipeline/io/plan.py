@@ -14,8 +14,8 @@ from pipeline.io.atomic import atomic_output
 from pipeline.io.jsonartefact import read_json_artefact, write_json_artefact
 from pipeline.io.writers import write_mcap_ros2
 from pipeline.model.actions import Observation
-from pipeline.model.constraints import STTC
-from pipeline.model.plan import Plan, PlannedAction, PlanTarget
+from pipeline.model.constraints.task import STTC
+from pipeline.model.planning.plan import Plan, PlannedAction, PlanTarget
 from pipeline.model.timebase import NS_PER_S
 
 __all__ = [

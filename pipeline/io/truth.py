@@ -7,7 +7,7 @@ from typing import Any
 
 from pipeline.errors import InputError
 from pipeline.io.jsonartefact import read_json_artefact, write_json_artefact
-from pipeline.model.truth import Ambiguous, Truth, TruthConstraint
+from pipeline.model.evaluation.truth import Ambiguous, Truth, TruthConstraint
 
 __all__ = ["TRUTH_CONTRACT", "read_truth", "truth_document", "write_truth"]
 

@@ -1,6 +1,6 @@
 """``validation.json``: a cross-validation's figures (``schemas/validation.schema.json``).
 
-Written by ``ttm-pipe validate`` from a :class:`~pipeline.model.validation.Validation`;
+Written by ``ttm-pipe validate`` from a :class:`~pipeline.model.evaluation.validation.Validation`;
 checked against the schema on write and on read, as the other JSON artefacts are
 (:mod:`pipeline.io.jsonartefact`).
 """
@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from pipeline.io.jsonartefact import read_json_artefact, write_json_artefact
-from pipeline.model.validation import Calibration, Summary, Validation, Violations
+from pipeline.model.evaluation.validation import Calibration, Summary, Validation, Violations
 
 __all__ = [
     "VALIDATION_CONTRACT",

@@ -26,8 +26,8 @@ from typing import Any, Protocol, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeline.model.allen import KEYPOINTS, Keypoints, mirror
 from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig, fit_each
+from pipeline.model.relations.allen import KEYPOINTS, Keypoints, mirror
 
 NS_DECIMALS = 9  # decimals of a second in a nanosecond
 _PAIRS_PER_BATCH = 64  # pairs per fitter call: large enough to batch, small for progress
@@ -91,7 +91,7 @@ class DurationStats:
     """Durations (s) of one action's observations, and where and when it was observed.
 
     ``start`` is the mean start (s) from the first start of its demonstration and
-    ``hands`` counts the observations per hand: the planner (:mod:`pipeline.model.plan`)
+    ``hands`` counts the observations per hand: the planner (:mod:`pipeline.model.planning.plan`)
     puts the action on the hand that did it most and orders a hand's actions by them.
     Both are ``None`` / empty in models fitted before they were recorded.
     """

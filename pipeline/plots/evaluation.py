@@ -1,7 +1,7 @@
 """The evaluation's figures: learning curves over the steps of the learning scenarios.
 
 Both take the evaluation table (one row per scenario, step and method; the columns of
-:meth:`pipeline.model.learning.StepResult.metrics`), as the paper draws them:
+:meth:`pipeline.model.evaluation.learning.StepResult.metrics`), as the paper draws them:
 
 - :func:`learning_curve_figure`: mean precision and recall over the scenarios against
   the number of demonstrations, with a band of one standard deviation, both methods on

@@ -6,7 +6,7 @@ Memberships to Temporal Relations"): the samples of one keypoint difference
 area split by the point relation it counts for, with the equality margin
 ``[-eps, eps]`` between dashed lines.
 
-**What is shaded.** The degrees of :func:`pipeline.model.fuzzy.point_degrees` are the
+**What is shaded.** The degrees of :func:`pipeline.model.relations.fuzzy.point_degrees` are the
 mass of the mixture with each component cut to the observed range of the differences
 and renormalised there (its weight as fitted): that density, ``f``, is the black curve,
 zero outside the samples' range. Its area (which is 1) is cut into three:
@@ -37,10 +37,10 @@ from matplotlib.patches import Patch
 from numpy.typing import NDArray
 from scipy.stats import norm
 
-from pipeline.model.allen import KEYPOINTS, Keypoints, PointRelation
 from pipeline.model.apkm import PairModel
-from pipeline.model.fuzzy import counted_margin, point_degrees
 from pipeline.model.mixture import Mixture
+from pipeline.model.relations.allen import KEYPOINTS, Keypoints, PointRelation
+from pipeline.model.relations.fuzzy import counted_margin, point_degrees
 from pipeline.plots.timeline import shown
 
 __all__ = ["COLOURS", "KEYPOINT_LABELS", "gmm_figure", "gmm_panel", "mixture_densities"]
@@ -190,7 +190,7 @@ def gmm_figure(
         eps: Equality margin (s).
         ax_title: Title of the plot (default: the pair and the keypoints).
         resolution: Frame period (s) of the labels, 0 for none: the shading is cut
-            where the degrees are (:func:`~pipeline.model.fuzzy.counted_margin`).
+            where the degrees are (:func:`~pipeline.model.relations.fuzzy.counted_margin`).
     """
     figure = Figure(figsize=(7, 4), layout="constrained")
     _draw(figure.add_subplot(), pair, keypoints, eps, ax_title, resolution=resolution)

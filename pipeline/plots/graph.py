@@ -45,8 +45,8 @@ from matplotlib.patches import FancyArrowPatch, FancyBboxPatch
 from matplotlib.path import Path
 from matplotlib.textpath import TextToPath
 
-from pipeline.model.allen import Relation, converse, point_conditions
-from pipeline.model.constraints import TaskConstraints
+from pipeline.model.constraints.task import TaskConstraints
+from pipeline.model.relations.allen import Relation, converse, point_conditions
 
 __all__ = [
     "BASE",
@@ -215,7 +215,7 @@ def subtasks_of(model: TaskConstraints) -> tuple[tuple[str, ...], ...]:
 
     An action a (hand-edited) file lists twice is drawn once, where it comes first.
 
-    >>> from pipeline.model.constraints import TaskConstraints
+    >>> from pipeline.model.constraints.task import TaskConstraints
     >>> subtasks_of(
     ...     TaskConstraints(("a", "b", "c"), (), (), (), (("a", "b", "a"), ("b",)), (), ())
     ... )

@@ -22,8 +22,8 @@ from matplotlib.patches import Patch
 from matplotlib.path import Path
 from matplotlib.textpath import TextPath
 
-from pipeline.model.allen import RELATIONS, Relation, converse
-from pipeline.model.constraints import TaskConstraints
+from pipeline.model.constraints.task import TaskConstraints
+from pipeline.model.relations.allen import RELATIONS, Relation, converse
 from pipeline.plots.graph import (
     LABEL_PT,
     RELATION_COLOURS,

@@ -1,7 +1,7 @@
 """The cross-validation's figure: held-out checks against the number of training demos.
 
 :func:`validation_figure` draws, for each point of the learning curve (the folds learned
-from a share of their training demonstrations, :mod:`pipeline.model.validation`), at the
+from a share of their training demonstrations, :mod:`pipeline.model.evaluation.validation`), at the
 mean number of demonstrations learned from:
 
 - left, the held-out violation rate of every STTC (thin grey lines) and over all of
@@ -22,7 +22,7 @@ mpl.use("Agg")  # files only
 
 from matplotlib.figure import Figure
 
-from pipeline.model.validation import ONE_STD, TWO_STD, Calibration, Validation
+from pipeline.model.evaluation.validation import ONE_STD, TWO_STD, Calibration, Validation
 
 __all__ = ["validation_figure"]
 

@@ -38,7 +38,7 @@ from pipeline.defaults import DEFAULT_GROUP_BY
 from pipeline.errors import InputError, PipelineError, UsageError
 from pipeline.io.jsonartefact import plain, read_json_artefact, write_json_artefact
 from pipeline.io.keypoints import write_keypoints
-from pipeline.model.validation import DEFAULT_FOLDS
+from pipeline.model.evaluation.validation import DEFAULT_FOLDS
 from pipeline.stages.extract import ExtractOptions, read_recordings
 from pipeline.stages.fit import FitOptions, fit
 from pipeline.stages.infer import InferOptions, infer

@@ -1,11 +1,11 @@
 """The evaluate stage: the paper's learning scenarios on a dataset, scored against a truth.
 
 A scenario is a seeded random order of D demonstrations of the dataset
-(:func:`~pipeline.model.learning.scenario_order`), added one by one; after each, both
-methods learn from the demonstrations seen so far and are scored against the truth
-(:func:`~pipeline.model.learning.run_scenario`, docs/design.md, "Learning scenarios"). The
-scenarios are independent work items for :func:`~pipeline.stages.parallel.run_parallel`:
-worker processes here, or a Dask cluster.
+(:func:`~pipeline.model.evaluation.learning.scenario_order`), added one by one; after
+each, both methods learn from the demonstrations seen so far and are scored against the
+truth (:func:`~pipeline.model.evaluation.learning.run_scenario`, docs/design.md,
+"Learning scenarios"). The scenarios are independent work items for
+:func:`~pipeline.stages.parallel.run_parallel`: worker processes here, or a Dask cluster.
 
 The output folder holds ``evaluation.json`` (inputs and parameters, written first), one
 ``scenarios/scenario_NNNNN.parquet`` per finished scenario (written as it arrives, in
@@ -48,10 +48,9 @@ from pipeline.io.inputs import input_ref
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
 from pipeline.limits import MAX_EVALUATE_SCENARIOS
-from pipeline.model.constraints import Method
-from pipeline.model.fuzzy import DEFAULT_EPSILON
-from pipeline.model.inference import DEFAULT_TAU
-from pipeline.model.learning import (
+from pipeline.model.constraints.inference import DEFAULT_TAU
+from pipeline.model.constraints.task import Method
+from pipeline.model.evaluation.learning import (
     METHODS,
     LearningConfig,
     Prepared,
@@ -59,9 +58,10 @@ from pipeline.model.learning import (
     run_scenario,
     scenario_order,
 )
+from pipeline.model.evaluation.scoring import closure_of
+from pipeline.model.evaluation.truth import Truth
 from pipeline.model.mixture import DEFAULT_MIN_STD, MixtureConfig
-from pipeline.model.scoring import closure_of
-from pipeline.model.truth import Truth
+from pipeline.model.relations.fuzzy import DEFAULT_EPSILON
 from pipeline.stages.checks import Check, learning_checks, raise_first
 from pipeline.stages.evaluation_report import REPORT_FILE, SUMMARY_FILE, evaluation_report
 from pipeline.stages.extract import read_recordings
@@ -155,7 +155,7 @@ class EvaluateOptions:
             raise UsageError(msg, option="methods")
 
     def chosen_methods(self) -> tuple[Method, ...]:
-        """The methods, each once, in :data:`~pipeline.model.learning.METHODS` order."""
+        """The methods, each once, in :data:`~pipeline.model.evaluation.learning.METHODS` order."""
         return tuple(m for m in METHODS if m in self.methods)
 
     def learning_config(self) -> LearningConfig:

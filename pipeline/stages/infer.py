@@ -9,8 +9,8 @@ from pipeline.defaults import DEFAULT_EPSILON
 from pipeline.io.apkm import read_apkm
 from pipeline.io.constraints import write_constraints
 from pipeline.io.inputs import input_ref
-from pipeline.model.constraints import Method, TaskConstraints
-from pipeline.model.inference import DEFAULT_TAU, infer_constraints
+from pipeline.model.constraints.inference import DEFAULT_TAU, infer_constraints
+from pipeline.model.constraints.task import Method, TaskConstraints
 from pipeline.stages.checks import learning_checks, raise_first
 
 __all__ = ["InferOptions", "InferResult", "infer"]

@@ -22,8 +22,8 @@ from pipeline.io.inputs import input_ref
 from pipeline.io.plan import plan_observations, write_plan, write_plan_mcap
 from pipeline.limits import MAX_PLAN_ACTIONS
 from pipeline.model.actions import HANDS, Hand
-from pipeline.model.constraints import TaskConstraints
-from pipeline.model.plan import (
+from pipeline.model.constraints.task import TaskConstraints
+from pipeline.model.planning.plan import (
     DEFAULT_MARGIN,
     DEFAULT_TARGET_MIN_STD,
     OrderKey,
@@ -52,7 +52,7 @@ _LISTED: Final = 5  # actions of the model an error about unknown ones lists
 
 @dataclass(frozen=True, slots=True)
 class PlanOptions:
-    """Parameters of the plan stage (see :class:`~pipeline.model.plan.PlanConfig`).
+    """Parameters of the plan stage (see :class:`~pipeline.model.planning.plan.PlanConfig`).
 
     Attributes:
         actions: The actions to plan; ``None``: all of the model's.

@@ -39,11 +39,11 @@ from pipeline.io.inputs import check_recorded, recorded_path
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
 from pipeline.model.apkm import APKM
-from pipeline.model.constraints import STTC, TaskConstraints
-from pipeline.model.inference import SEPARATING
-from pipeline.model.plan import Plan, ssttcs_within_one_std, within_one_std
-from pipeline.model.scoring import Score, Triple, score, score_dict, truth_relation
-from pipeline.model.truth import Truth
+from pipeline.model.constraints.inference import SEPARATING
+from pipeline.model.constraints.task import STTC, TaskConstraints
+from pipeline.model.evaluation.scoring import Score, Triple, score, score_dict, truth_relation
+from pipeline.model.evaluation.truth import Truth
+from pipeline.model.planning.plan import Plan, ssttcs_within_one_std, within_one_std
 from pipeline.plots.gmm import gmm_panel
 from pipeline.plots.graph import constraint_graph_figure
 from pipeline.plots.matrix import relation_matrix_figure

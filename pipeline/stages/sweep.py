@@ -20,9 +20,9 @@ from pipeline.errors import UsageError
 from pipeline.io.apkm import read_apkm
 from pipeline.io.atomic import atomic_output
 from pipeline.io.truth import read_truth
-from pipeline.model.constraints import Method
-from pipeline.model.inference import infer_constraints
-from pipeline.model.scoring import score
+from pipeline.model.constraints.inference import infer_constraints
+from pipeline.model.constraints.task import Method
+from pipeline.model.evaluation.scoring import score
 from pipeline.plots.sweep import sweep_figure
 from pipeline.stages.progress import progress_bar
 

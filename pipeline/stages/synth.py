@@ -24,9 +24,14 @@ from pipeline.io.taskspec import read_task_spec
 from pipeline.io.truth import write_truth
 from pipeline.limits import MAX_SYNTH_DEMOS
 from pipeline.model.actions import Observation
-from pipeline.model.planner import Demonstration, enumerate_executions, sample_demonstrations
+from pipeline.model.evaluation.truth import Truth
+from pipeline.model.synthesis.executions import (
+    Demonstration,
+    enumerate_executions,
+    sample_demonstrations,
+)
+from pipeline.model.synthesis.truth import task_truth
 from pipeline.model.timebase import NS_PER_S
-from pipeline.model.truth import Truth, task_truth
 from pipeline.stages.progress import progress_bar
 
 __all__ = ["FORMATS", "RecordingFormat", "SynthOptions", "SynthResult", "synth"]

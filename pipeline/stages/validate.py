@@ -2,11 +2,11 @@
 
 The demonstrations of a keypoint table are split into folds, by demonstration or by
 group (``--group-by``: a regular expression on the demonstration id, e.g. the subject,
-so that no person is on both sides; :func:`~pipeline.model.validation.assign_folds`).
+so that no person is on both sides; :func:`~pipeline.model.evaluation.validation.assign_folds`).
 For each fold a model is learned on the other folds with the fit and infer stages' own
 code (:func:`~pipeline.stages.fit.fit_table`,
-:func:`~pipeline.model.inference.infer_constraints`), then its STTCs and SSTTCs are
-checked on each held-out demonstration (:mod:`pipeline.model.validation`). The learning
+:func:`~pipeline.model.constraints.inference.infer_constraints`), then its STTCs and SSTTCs are
+checked on each held-out demonstration (:mod:`pipeline.model.evaluation.validation`). The learning
 curve does the same from shares of each fold's training demonstrations.
 
 The output folder gets ``validation.json`` (:mod:`pipeline.io.validation`), the figure
@@ -31,12 +31,10 @@ from pipeline.io.atomic import atomic_output
 from pipeline.io.digest import sha256_of
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.validation import VALIDATION_FILE, validation_document, write_validation
-from pipeline.model.constraints import Method
-from pipeline.model.fuzzy import DEFAULT_EPSILON
-from pipeline.model.inference import DEFAULT_TAU, infer_constraints
-from pipeline.model.learning import prepare
-from pipeline.model.mixture import DEFAULT_MIN_STD
-from pipeline.model.validation import (
+from pipeline.model.constraints.inference import DEFAULT_TAU, infer_constraints
+from pipeline.model.constraints.task import Method
+from pipeline.model.evaluation.learning import prepare
+from pipeline.model.evaluation.validation import (
     DEFAULT_FOLDS,
     DEFAULT_FRACTIONS,
     ONE_STD,
@@ -53,6 +51,8 @@ from pipeline.model.validation import (
     summarise,
     training_subset,
 )
+from pipeline.model.mixture import DEFAULT_MIN_STD
+from pipeline.model.relations.fuzzy import DEFAULT_EPSILON
 from pipeline.plots.validation import validation_figure
 from pipeline.stages.checks import Check, learning_checks, raise_first
 from pipeline.stages.fit import (
@@ -90,7 +90,7 @@ class ValidateOptions:
     Attributes:
         folds: Number of folds k.
         group_by: Regular expression on the demonstration id giving its group
-            (:func:`~pipeline.model.validation.groups_of`); ``None``: one group per
+            (:func:`~pipeline.model.evaluation.validation.groups_of`); ``None``: one group per
             demonstration.
         fractions: Shares of each fold's training demonstrations the learning curve
             learns from; all of them (1) is always among them.
@@ -265,7 +265,7 @@ def validate_table(
     """Cross-validate the model of a keypoint table (columns of the keypoint schema).
 
     Each fold's model is learned by :func:`~pipeline.stages.fit.fit_table` (``jobs`` as
-    there) and :func:`~pipeline.model.inference.infer_constraints`, at each share of
+    there) and :func:`~pipeline.model.constraints.inference.infer_constraints`, at each share of
     :meth:`ValidateOptions.curve`; ``on_fit`` is called after each.
 
     Raises:

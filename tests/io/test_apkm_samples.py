@@ -10,7 +10,7 @@ from conftest import S
 
 from pipeline.api import load_keypoints
 from pipeline.io.apkm import read_apkm, write_apkm
-from pipeline.model.allen import KEYPOINTS
+from pipeline.model.relations.allen import KEYPOINTS
 from pipeline.stages.fit import fit_table
 
 

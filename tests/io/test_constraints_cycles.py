@@ -1,6 +1,6 @@
 """constraints.json: precedences that form a cycle are refused; merged subtasks round-trip.
 
-Inference makes the precedences acyclic (:mod:`pipeline.model.subtasks`), but a file
+Inference makes the precedences acyclic (:mod:`pipeline.model.constraints.subtasks`), but a file
 written by an older version, or by hand, may order subtasks both ways: reading it must
 fail with the file named, not later in the planner. The files are written here with the
 real writer from hand-made :class:`TaskConstraints`.
@@ -17,10 +17,10 @@ import pytest
 
 from pipeline.errors import InputError
 from pipeline.io.constraints import read_constraints, write_constraints
-from pipeline.model.allen import RELATIONS, Relation
 from pipeline.model.apkm import DurationStats
-from pipeline.model.constraints import SSTTC, STTC, PairDegrees, TaskConstraints
-from pipeline.model.subtasks import Merge
+from pipeline.model.constraints.subtasks import Merge
+from pipeline.model.constraints.task import SSTTC, STTC, PairDegrees, TaskConstraints
+from pipeline.model.relations.allen import RELATIONS, Relation
 
 SOURCE = {"path": "apkm.json", "sha256": "0" * 64}
 PARAMETERS = {"epsilon": 0.1, "tau": 0.5, "method": "apkm"}

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from pipeline.model import allen
-from pipeline.model.allen import (
+from pipeline.model.relations import allen
+from pipeline.model.relations.allen import (
     ALL,
     COMPOSITION,
     KEYPOINTS,

@@ -20,11 +20,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_planner import action, constraint, make_spec
 
-from pipeline.model import planner
-from pipeline.model.annotation import Segment, annotate
-from pipeline.model.planner import Demonstration, sample_demonstrations
-from pipeline.model.stn import best_timing
-from pipeline.model.taskspec import AnnotationNoise, TaskSpec
+from pipeline.model.planning.stn import best_timing
+from pipeline.model.synthesis import executions
+from pipeline.model.synthesis.annotation import Segment, annotate
+from pipeline.model.synthesis.executions import Demonstration, sample_demonstrations
+from pipeline.model.synthesis.taskspec import AnnotationNoise, TaskSpec
 
 TRUNCATED_STD = 0.9866  # std of a standard normal truncated at +-3, in units of sigma
 # The module clips at 3 std rather than truncating (see the test of it below): the std
@@ -404,7 +404,7 @@ def true_times(
         return result
 
     with monkeypatch.context() as patch:
-        patch.setattr(planner, "best_timing", spy)
+        patch.setattr(executions, "best_timing", spy)
         demos = sample_demonstrations(spec, n, seed)
     return demos, times
 

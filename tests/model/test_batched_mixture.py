@@ -11,12 +11,12 @@ import pytest
 from numpy.typing import NDArray
 
 from pipeline.io.keypoints import read_keypoints
-from pipeline.model.allen import KEYPOINTS
 from pipeline.model.apkm import keypoint_differences
-from pipeline.model.fuzzy import point_degrees
 from pipeline.model.mixture import Mixture, MixtureConfig, bic, fit_mixture
 from pipeline.model.mixture import kernel as em_kernel
 from pipeline.model.mixture.batched import fit_mixture_batched, fit_mixtures, fit_sweeps
+from pipeline.model.relations.allen import KEYPOINTS
+from pipeline.model.relations.fuzzy import point_degrees
 from pipeline.model.timebase import NS_PER_S
 from pipeline.stages.extract import extract
 from pipeline.stages.fit import DEFAULT_IGNORE

@@ -10,11 +10,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import truncnorm
 
-from pipeline.model.allen import KEYPOINTS, RELATIONS, Keypoints, PointRelation, Relation
 from pipeline.model.apkm import PairModel, fit_apkm
-from pipeline.model.baseline import frequencies, relation_counts
-from pipeline.model.fuzzy import allen_degrees, counted_margin, point_degrees
+from pipeline.model.constraints.baseline import frequencies, relation_counts
 from pipeline.model.mixture import Mixture
+from pipeline.model.relations.allen import KEYPOINTS, RELATIONS, Keypoints, PointRelation, Relation
+from pipeline.model.relations.fuzzy import allen_degrees, counted_margin, point_degrees
 
 B: PointRelation = "before"
 E: PointRelation = "equals"

@@ -17,7 +17,24 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pipeline.errors import InfeasibleError
-from pipeline.model.allen import (
+from pipeline.model.apkm import APKM, DurationStats, PairModel, fit_apkm
+from pipeline.model.constraints.baseline import (
+    relation_counts,
+    relation_counts_of,
+    symbolic_degrees,
+)
+from pipeline.model.constraints.inference import (
+    DEFAULT_TAU,
+    GreedyAssigner,
+    assign_sttcs,
+    find_ssttcs,
+    find_subtasks,
+    infer_constraints,
+    pair_degrees,
+)
+from pipeline.model.constraints.task import STTC, PairDegrees
+from pipeline.model.mixture import Mixture
+from pipeline.model.relations.allen import (
     ALL,
     KEYPOINTS,
     RELATIONS,
@@ -28,20 +45,7 @@ from pipeline.model.allen import (
     mask,
     relations_of,
 )
-from pipeline.model.apkm import APKM, DurationStats, PairModel, fit_apkm
-from pipeline.model.baseline import relation_counts, relation_counts_of, symbolic_degrees
-from pipeline.model.constraints import STTC, PairDegrees
-from pipeline.model.inference import (
-    DEFAULT_TAU,
-    GreedyAssigner,
-    assign_sttcs,
-    find_ssttcs,
-    find_subtasks,
-    infer_constraints,
-    pair_degrees,
-)
-from pipeline.model.mixture import Mixture
-from pipeline.model.network import closure, path_consistent
+from pipeline.model.relations.network import closure, path_consistent
 
 Interval = tuple[float, float]
 

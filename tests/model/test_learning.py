@@ -9,10 +9,9 @@ import pytest
 
 from pipeline.io.taskspec import read_task_spec
 from pipeline.io.truth import read_truth
-from pipeline.model.allen import KEYPOINTS
 from pipeline.model.apkm import fit_apkm
-from pipeline.model.inference import infer_constraints
-from pipeline.model.learning import (
+from pipeline.model.constraints.inference import infer_constraints
+from pipeline.model.evaluation.learning import (
     Learner,
     LearningConfig,
     Prepared,
@@ -22,7 +21,8 @@ from pipeline.model.learning import (
 )
 from pipeline.model.mixture import MixtureConfig, bic, fit_each
 from pipeline.model.mixture.batched import fit_mixtures, fit_sweeps
-from pipeline.model.planner import sample_demonstrations
+from pipeline.model.relations.allen import KEYPOINTS
+from pipeline.model.synthesis.executions import sample_demonstrations
 from pipeline.model.timebase import NS_PER_S
 
 SAMPLE_LOGS = Path(__file__).resolve().parents[2] / "sample_logs"

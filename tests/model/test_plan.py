@@ -20,11 +20,10 @@ import pytest
 
 from pipeline.errors import InfeasibleError
 from pipeline.model.actions import Hand
-from pipeline.model.allen import RELATIONS, Relation, classify, point_conditions
 from pipeline.model.apkm import DurationStats
-from pipeline.model.constraints import SSTTC, STTC, TaskConstraints
-from pipeline.model.inference import find_subtasks
-from pipeline.model.plan import (
+from pipeline.model.constraints.inference import find_subtasks
+from pipeline.model.constraints.task import SSTTC, STTC, TaskConstraints
+from pipeline.model.planning.plan import (
     ORDER_KEYS,
     OrderKey,
     Plan,
@@ -34,6 +33,7 @@ from pipeline.model.plan import (
     ssttcs_within_one_std,
     within_one_std,
 )
+from pipeline.model.relations.allen import RELATIONS, Relation, classify, point_conditions
 
 EPS = 0.1  # s: the model's equality margin
 MARGIN = 0.01  # s: the planner's default clearance of eps

@@ -21,15 +21,15 @@ from hypothesis import strategies as st
 
 from pipeline.errors import InfeasibleError, SpecError
 from pipeline.io.taskspec import read_task_spec
-from pipeline.model.planner import (
+from pipeline.model.planning.stn import PointIndex
+from pipeline.model.synthesis.executions import (
     Demonstration,
     Execution,
     enumerate_executions,
     execution_network,
     sample_demonstrations,
 )
-from pipeline.model.stn import PointIndex
-from pipeline.model.taskspec import TaskSpec, task_spec
+from pipeline.model.synthesis.taskspec import TaskSpec, task_spec
 
 POURING = Path(__file__).parents[2] / "sample_logs" / "specs" / "pouring.toml"
 EPS = 0.1  # s: the equality margin of the pipeline's crisp relations

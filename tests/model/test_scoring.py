@@ -10,10 +10,10 @@ import pytest
 
 from pipeline.errors import InfeasibleError
 from pipeline.io.truth import read_truth
-from pipeline.model.allen import ALL, Relation, mask, relations_of
-from pipeline.model.constraints import STTC, TaskConstraints
-from pipeline.model.scoring import Score, score, score_dict, truth_closure
-from pipeline.model.truth import Ambiguous, Truth, TruthConstraint
+from pipeline.model.constraints.task import STTC, TaskConstraints
+from pipeline.model.evaluation.scoring import Score, score, score_dict, truth_closure
+from pipeline.model.evaluation.truth import Ambiguous, Truth, TruthConstraint
+from pipeline.model.relations.allen import ALL, Relation, mask, relations_of
 
 Spec = tuple[str, Relation, str]
 SAMPLE_LOGS = Path(__file__).parents[2] / "sample_logs"

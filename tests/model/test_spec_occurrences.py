@@ -9,9 +9,9 @@ from typing import Any
 import pytest
 
 from pipeline.errors import SpecError
-from pipeline.model.planner import enumerate_executions, sample_demonstrations
-from pipeline.model.taskspec import AnnotationNoise, TaskSpec, task_spec
-from pipeline.model.truth import task_truth
+from pipeline.model.synthesis.executions import enumerate_executions, sample_demonstrations
+from pipeline.model.synthesis.taskspec import AnnotationNoise, TaskSpec, task_spec
+from pipeline.model.synthesis.truth import task_truth
 
 NS = 1e9
 

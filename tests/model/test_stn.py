@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pipeline.errors import InfeasibleError
-from pipeline.model.stn import Bound, PointIndex, TemporalNetwork, point_bound
+from pipeline.model.planning.stn import Bound, PointIndex, TemporalNetwork, point_bound
 
 INF = math.inf
 

@@ -16,17 +16,17 @@ import numpy as np
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
-from pipeline.model.allen import RELATIONS, Relation
 from pipeline.model.apkm import fit_apkm
-from pipeline.model.constraints import Method
-from pipeline.model.inference import infer_constraints
-from pipeline.model.mixture.batched import fit_mixtures
-from pipeline.model.subtasks import (
+from pipeline.model.constraints.inference import infer_constraints
+from pipeline.model.constraints.subtasks import (
     Merge,
     find_partition,
     non_separating,
     subtask_precedences,
 )
+from pipeline.model.constraints.task import Method
+from pipeline.model.mixture.batched import fit_mixtures
+from pipeline.model.relations.allen import RELATIONS, Relation
 
 Constraint = tuple[str, Relation, str]
 

@@ -2,7 +2,7 @@
 
 Relations in sampled demonstrations are checked with the independent crisp classifier of
 ``test_planner`` (Allen's endpoint definitions with the equality margin), not with
-:func:`pipeline.model.allen.classify`.
+:func:`pipeline.model.relations.allen.classify`.
 """
 
 from __future__ import annotations
@@ -23,10 +23,15 @@ from test_planner import (
 
 from pipeline.errors import SpecError
 from pipeline.io.taskspec import read_task_spec
-from pipeline.model.allen import RELATIONS as ALLEN_RELATIONS
-from pipeline.model.planner import Demonstration, enumerate_executions, sample_demonstrations
-from pipeline.model.taskspec import TaskSpec
-from pipeline.model.truth import Truth, normalise, task_truth
+from pipeline.model.evaluation.truth import Truth, normalise
+from pipeline.model.relations.allen import RELATIONS as ALLEN_RELATIONS
+from pipeline.model.synthesis.executions import (
+    Demonstration,
+    enumerate_executions,
+    sample_demonstrations,
+)
+from pipeline.model.synthesis.taskspec import TaskSpec
+from pipeline.model.synthesis.truth import task_truth
 
 SAMPLE = 500
 EPS_NS = 100_000_000  # the equality margin, 0.1 s

@@ -1,7 +1,7 @@
-"""Held-out checks of learned constraints (pipeline.model.validation), by hand.
+"""Held-out checks of learned constraints (pipeline.model.evaluation.validation), by hand.
 
 The blocks of keypoint differences are made by the pipeline's own
-:func:`~pipeline.model.learning.prepare` from intervals written out here, so each
+:func:`~pipeline.model.evaluation.learning.prepare` from intervals written out here, so each
 expected figure can be read off the intervals.
 """
 
@@ -15,13 +15,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline.model.allen import KEYPOINTS, Relation
 from pipeline.model.apkm import APKM, PairModel
-from pipeline.model.constraints import SSTTC, STTC
-from pipeline.model.inference import find_ssttcs
-from pipeline.model.learning import prepare
-from pipeline.model.mixture import Mixture
-from pipeline.model.validation import (
+from pipeline.model.constraints.inference import find_ssttcs
+from pipeline.model.constraints.task import SSTTC, STTC
+from pipeline.model.evaluation.learning import prepare
+from pipeline.model.evaluation.validation import (
     ONE_STD,
     TWO_STD,
     Calibration,
@@ -35,6 +33,8 @@ from pipeline.model.validation import (
     summarise,
     training_subset,
 )
+from pipeline.model.mixture import Mixture
+from pipeline.model.relations.allen import KEYPOINTS, Relation
 
 Interval = tuple[str, str, float, float]  # demo, action, start, end
 

@@ -20,7 +20,7 @@ from selenium.webdriver.chrome.webdriver import WebDriver
 
 from pipeline.io.taskspec import read_task_spec
 from pipeline.io.writers import write_csv
-from pipeline.model.planner import sample_demonstrations
+from pipeline.model.synthesis.executions import sample_demonstrations
 from pipeline.stages.evaluate import EvaluateOptions, evaluate
 from pipeline.stages.extract import extract
 from pipeline.stages.fit import fit

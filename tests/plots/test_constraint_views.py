@@ -1,7 +1,7 @@
 """The constraint graph and the relation matrix of a task of 50 actions in 5 subtasks.
 
 The task is made of intervals, its STTCs the Allen relations of every pair of them
-(:func:`pipeline.model.allen.classify`), so that the model is consistent; the
+(:func:`pipeline.model.relations.allen.classify`), so that the model is consistent; the
 pictures are drawn with Agg and measured with its renderer.
 """
 
@@ -18,9 +18,9 @@ from matplotlib.patches import FancyArrowPatch
 from matplotlib.text import Text
 from matplotlib.transforms import Bbox
 
-from pipeline.model.allen import classify, converse
 from pipeline.model.apkm import DurationStats
-from pipeline.model.constraints import STTC, TaskConstraints
+from pipeline.model.constraints.task import STTC, TaskConstraints
+from pipeline.model.relations.allen import classify, converse
 from pipeline.plots.graph import constraint_graph_figure, display_edge, graph_layout
 from pipeline.plots.matrix import relation_matrix_figure
 from pipeline.stages.htmlreport import png_bytes

@@ -2,7 +2,7 @@
 
 The shaded areas are measured on the drawn polygons (shoelace formula) and compared
 with degrees computed here from scipy's normal CDF, independently of
-:mod:`pipeline.model.fuzzy`.
+:mod:`pipeline.model.relations.fuzzy`.
 """
 
 from __future__ import annotations
@@ -19,11 +19,11 @@ from matplotlib.patches import FancyArrowPatch, Rectangle
 from numpy.typing import NDArray
 from scipy.stats import truncnorm
 
-from pipeline.model.allen import KEYPOINTS
 from pipeline.model.apkm import DurationStats, PairModel
-from pipeline.model.constraints import STTC, TaskConstraints
-from pipeline.model.fuzzy import point_degrees
+from pipeline.model.constraints.task import STTC, TaskConstraints
 from pipeline.model.mixture import Mixture
+from pipeline.model.relations.allen import KEYPOINTS
+from pipeline.model.relations.fuzzy import point_degrees
 from pipeline.plots.gmm import COLOURS, gmm_figure, gmm_panel
 from pipeline.plots.graph import constraint_graph_figure, display_edge, graph_layout
 

@@ -32,8 +32,8 @@ from pipeline.io.evaluation import read_evaluation_table, write_evaluation_table
 from pipeline.io.taskspec import read_task_spec
 from pipeline.io.truth import read_truth, write_truth
 from pipeline.io.writers import write_csv
-from pipeline.model.planner import sample_demonstrations
-from pipeline.model.truth import TruthConstraint
+from pipeline.model.evaluation.truth import TruthConstraint
+from pipeline.model.synthesis.executions import sample_demonstrations
 from pipeline.stages import evaluate as evaluate_module
 from pipeline.stages.evaluate import EvaluateOptions, EvaluateResult, evaluate, part_path
 from pipeline.stages.extract import extract

@@ -23,7 +23,7 @@ from typer.testing import Result
 from pipeline.io.truth import write_truth
 from pipeline.io.writers import write_csv
 from pipeline.model.actions import Observation
-from pipeline.model.truth import Truth, TruthConstraint
+from pipeline.model.evaluation.truth import Truth, TruthConstraint
 
 Cli = Callable[..., Result]
 

@@ -22,10 +22,10 @@ from typer.testing import Result
 from pipeline.io.constraints import read_constraints, write_constraints
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.plan import read_plan
-from pipeline.model.allen import converse
 from pipeline.model.apkm import DurationStats
-from pipeline.model.constraints import SSTTC, STTC, TaskConstraints
-from pipeline.model.plan import ssttcs_within_one_std
+from pipeline.model.constraints.task import SSTTC, STTC, TaskConstraints
+from pipeline.model.planning.plan import ssttcs_within_one_std
+from pipeline.model.relations.allen import converse
 from pipeline.model.timebase import NS_PER_S
 from pipeline.stages.extract import extract
 from pipeline.stages.fit import fit

@@ -31,12 +31,12 @@ from pipeline.io.digest import sha256_of
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import write_truth
 from pipeline.io.writers import write_csv
-from pipeline.model.allen import Relation
 from pipeline.model.apkm import APKM, fit_apkm
-from pipeline.model.constraints import SSTTC, STTC, Dropped, PairDegrees, TaskConstraints
-from pipeline.model.fuzzy import allen_degrees
+from pipeline.model.constraints.task import SSTTC, STTC, Dropped, PairDegrees, TaskConstraints
+from pipeline.model.evaluation.truth import Ambiguous, Truth, TruthConstraint
+from pipeline.model.relations.allen import Relation
+from pipeline.model.relations.fuzzy import allen_degrees
 from pipeline.model.timebase import NS_PER_S
-from pipeline.model.truth import Ambiguous, Truth, TruthConstraint
 from pipeline.stages.extract import extract
 from pipeline.stages.report import report
 

@@ -17,8 +17,8 @@ from jsonschema import Draft202012Validator
 from pipeline.errors import InputError, UsageError
 from pipeline.io.taskspec import read_task_spec
 from pipeline.io.truth import read_truth
-from pipeline.model.planner import enumerate_executions, sample_demonstrations
-from pipeline.model.truth import task_truth
+from pipeline.model.synthesis.executions import enumerate_executions, sample_demonstrations
+from pipeline.model.synthesis.truth import task_truth
 from pipeline.stages.synth import FORMATS, RecordingFormat, SynthOptions, SynthResult, synth
 
 ROOT = Path(__file__).parents[2]

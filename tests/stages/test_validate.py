@@ -4,7 +4,7 @@ The datasets are written as CSV labels by the real writer and read by the extrac
 stage: three identical pouring demonstrations (conftest's ``demos``), and ten pouring
 demonstrations sampled by the planner from ``sample_logs/specs/pouring.toml``. The held
 out checks are recomputed here from the labelled intervals with
-:func:`pipeline.model.allen.classify`, one observation pair at a time.
+:func:`pipeline.model.relations.allen.classify`, one observation pair at a time.
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ from pipeline.io.taskspec import read_task_spec
 from pipeline.io.validation import read_validation, write_validation
 from pipeline.io.writers import write_csv
 from pipeline.model.actions import Observation
-from pipeline.model.allen import classify
-from pipeline.model.planner import sample_demonstrations
+from pipeline.model.relations.allen import classify
+from pipeline.model.synthesis.executions import sample_demonstrations
 from pipeline.model.timebase import NS_PER_S
 
 Cli = Callable[..., Result]

@@ -23,14 +23,14 @@ from typing import Any, Literal, cast
 from pipeline.errors import SpecError
 from pipeline.limits import MAX_FPS, MAX_SPEC_SECONDS
 from pipeline.model.actions import action_id
-from pipeline.model.allen import (
+from pipeline.model.occurrences import occurrence_name, split_occurrence
+from pipeline.model.relations.allen import (
     KEYPOINTS_BY_NAME,
     Keypoints,
     Relation,
     necessary_conditions,
     point_conditions,
 )
-from pipeline.model.occurrences import occurrence_name, split_occurrence
 
 __all__ = [
     "ActionSpec",

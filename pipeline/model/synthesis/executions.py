@@ -1,10 +1,10 @@
 """The exhaustive temporal planner of ``ttm-pipe synth``.
 
-From a :class:`~pipeline.model.taskspec.TaskSpec` it enumerates every valid execution
+From a :class:`~pipeline.model.synthesis.taskspec.TaskSpec` it enumerates every valid execution
 of the task and samples demonstrations of it with known ground truth.
 
 An **execution** is a mode together with the order of the actions on each hand. Every
-execution is a simple temporal network (:mod:`pipeline.model.stn`): action durations,
+execution is a simple temporal network (:mod:`pipeline.model.planning.stn`): action durations,
 the Allen constraints of the spec and of the mode (each strict condition a gap of at
 least ``min_gap``, or the gap's distribution when the spec gives one), the mode's subtask
 order, the required subtask precedences, the order of a repeated action's occurrences,
@@ -18,7 +18,7 @@ A demonstration draws a mode by weight and one of its executions uniformly, draw
 durations and gaps from the spec's distributions, and takes the timing that meets them
 best within the execution's network: a linear program (HiGHS) that minimises the
 weighted absolute deviations, so every hard constraint holds exactly. Label noise
-comes last: the spec's annotation noise (:mod:`pipeline.model.annotation`), keypoint
+comes last: the spec's annotation noise (:mod:`pipeline.model.synthesis.annotation`), keypoint
 jitter, then rounding to frames.
 """
 
@@ -27,16 +27,15 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from itertools import pairwise
-from typing import Final, Protocol
+from typing import Final
 
 import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.errors import InfeasibleError, SpecError
 from pipeline.model.actions import HANDS, Hand, Observation
-from pipeline.model.allen import necessary_conditions, point_conditions
-from pipeline.model.annotation import annotate
-from pipeline.model.stn import (
+from pipeline.model.planning.orders import HandOrderSearch
+from pipeline.model.planning.stn import (
     INF,
     Bound,
     PointIndex,
@@ -44,14 +43,14 @@ from pipeline.model.stn import (
     best_timing,
     point_bound,
 )
-from pipeline.model.taskspec import ConstraintSpec, Distribution, ModeSpec, TaskSpec
+from pipeline.model.relations.allen import necessary_conditions, point_conditions
+from pipeline.model.synthesis.annotation import annotate
+from pipeline.model.synthesis.taskspec import ConstraintSpec, Distribution, ModeSpec, TaskSpec
 from pipeline.model.timebase import frame_to_ns
 
 __all__ = [
     "Demonstration",
     "Execution",
-    "HandOrderSearch",
-    "Points",
     "enumerate_executions",
     "execution_network",
     "sample_demonstrations",
@@ -134,59 +133,6 @@ def _mode_bounds(spec: TaskSpec, index: PointIndex, mode: ModeSpec) -> list[Boun
 def _hand_actions(spec: TaskSpec, mode: ModeSpec) -> dict[Hand, list[str]]:
     hands = spec.hands_in(mode)
     return {h: [a for a in spec.action_ids if hands[a] in (h, "both")] for h in HANDS}
-
-
-class Points(Protocol):
-    """Numbers the start and end point of each action in a temporal network."""
-
-    def start(self, action: str) -> int:
-        """Point of the action's start."""
-        ...
-
-    def end(self, action: str) -> int:
-        """Point of the action's end."""
-        ...
-
-
-class HandOrderSearch:
-    """Depth-first search of the orders of one hand's actions, pruned by consistency.
-
-    Orders come in the lexicographic order of the ``remaining`` list they start from.
-    ``conflict`` keeps the first conflict met, to explain a search that finds nothing;
-    after ``budget`` trial networks the search gives up with a :class:`SpecError`.
-    """
-
-    def __init__(self, index: Points, budget: int | None = None) -> None:
-        self.index = index
-        self.conflict: InfeasibleError | None = None
-        self.budget = budget
-        self.tried = 0
-
-    def orders(
-        self, network: TemporalNetwork, hand: str, remaining: list[str], placed: tuple[str, ...]
-    ) -> Iterator[tuple[tuple[str, ...], TemporalNetwork]]:
-        """Yield each order of ``remaining`` after ``placed`` that keeps ``network`` consistent."""
-        if not remaining:
-            yield placed, network
-            return
-        for action in remaining:
-            self.tried += 1
-            if self.budget is not None and self.tried > self.budget:
-                msg = f"no order of the {hand} hand's actions found in {self.budget} tries"
-                raise SpecError(msg)
-            rest = [a for a in remaining if a != action]
-            trial = network.copy()
-            try:
-                # Doing `action` next puts it before everything the hand has left to do.
-                for later in rest:
-                    label = f"the {hand} hand does {action} before {later}"
-                    trial.add(
-                        Bound(self.index.end(action), self.index.start(later), 0.0, INF, label)
-                    )
-            except InfeasibleError as err:
-                self.conflict = self.conflict or err
-                continue
-            yield from self.orders(trial, hand, rest, (*placed, action))
 
 
 def enumerate_executions(spec: TaskSpec, limit: int = MAX_EXECUTIONS) -> tuple[Execution, ...]:
@@ -291,7 +237,7 @@ def _observe(  # noqa: PLR0913 - the demonstration's two random streams, by keyw
     Every occurrence of a repeated action is labelled as the action, ``hold bowl``.
 
     ``annotator`` is the stream of the spec's annotation noise
-    (:func:`~pipeline.model.annotation.annotate`); without it the labels are the true
+    (:func:`~pipeline.model.synthesis.annotation.annotate`); without it the labels are the true
     segments, moved only by the jitter.
     """
     index = PointIndex(spec.action_ids, spec.subtasks)

@@ -5,9 +5,9 @@ Subsymbolic Temporal Task Constraints", with docs/design.md ("Infer", "Baseline"
 what the paper leaves to its earlier work:
 
 1. **Degrees** of every co-occurring action pair to the 13 Allen relations: fuzzy ones
-   from the GMMs (:func:`pipeline.model.fuzzy.allen_degrees`), or, for the
+   from the GMMs (:func:`pipeline.model.relations.fuzzy.allen_degrees`), or, for the
    pure-symbolic baseline, the relative frequency of each crisp relation over the
-   observation pairs (:func:`pipeline.model.baseline.symbolic_degrees`).
+   observation pairs (:func:`pipeline.model.constraints.baseline.symbolic_degrees`).
 2. **STTCs** (:func:`assign_sttcs`): each pair's best relation is a candidate when its
    degree reaches ``tau``; candidates are taken greedily by falling degree, and one that
    would make the network of chosen relations path-inconsistent under Allen's
@@ -29,7 +29,24 @@ from typing import Any
 import numpy as np
 
 from pipeline.defaults import DEFAULT_TAU, METHODS
-from pipeline.model.allen import (
+from pipeline.model.apkm import APKM
+from pipeline.model.constraints.baseline import symbolic_degrees
+from pipeline.model.constraints.subtasks import (
+    SEPARATING,
+    Partition,
+    find_partition,
+    non_separating,
+)
+from pipeline.model.constraints.task import (
+    SSTTC,
+    STTC,
+    Dropped,
+    Method,
+    PairDegrees,
+    TaskConstraints,
+)
+from pipeline.model.mixture import Mixture
+from pipeline.model.relations.allen import (
     KEYPOINT_NAMES,
     RELATIONS,
     PointRelation,
@@ -38,13 +55,8 @@ from pipeline.model.allen import (
     necessary_conditions,
     point_conditions,
 )
-from pipeline.model.apkm import APKM
-from pipeline.model.baseline import symbolic_degrees
-from pipeline.model.constraints import SSTTC, STTC, Dropped, Method, PairDegrees, TaskConstraints
-from pipeline.model.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
-from pipeline.model.mixture import Mixture
-from pipeline.model.network import Network
-from pipeline.model.subtasks import SEPARATING, Partition, find_partition, non_separating
+from pipeline.model.relations.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
+from pipeline.model.relations.network import Network
 
 __all__ = [
     "DEFAULT_TAU",
@@ -226,7 +238,7 @@ def find_subtasks(
     degrees: Iterable[PairDegrees] = (),
     tau: float = DEFAULT_TAU,
 ) -> Partition:
-    """Return the subtasks and their precedences (step 4; :mod:`pipeline.model.subtasks`).
+    """Return the subtasks and their precedences (step 4; :mod:`.subtasks`).
 
     Components of the actions under the STTCs other than before/after and under the
     pairs of ``degrees`` that are not ordered apart with a degree of at least ``tau``;

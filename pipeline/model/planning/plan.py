@@ -8,7 +8,7 @@ any selection of a model's actions: it gives each one a hand, a start and a dura
 * **Hard constraints.** Every STTC between two selected actions, as all four of its
   time point conditions with the model's equality margin eps: a strict condition keeps
   ``eps + margin`` clear of equality, an equal one stays within ``eps - margin``, so
-  that the crisp classifier (:func:`~pipeline.model.allen.classify`) finds the STTC's
+  that the crisp classifier (:func:`~pipeline.model.relations.allen.classify`) finds the STTC's
   relation in the plan even after its times are rounded to nanoseconds. Each
   duration stays within its observed range (or the range a caller asks for, e.g. the
   duration a robot's MP needs), every action starts at or after the plan's start, and
@@ -19,21 +19,21 @@ any selection of a model's actions: it gives each one a hand, a start and a dura
   one is taken.
 
 All hard constraints but the last are bounds on differences of time points: a simple
-temporal network (:mod:`pipeline.model.stn`), in which a conflict is found before any
+temporal network (:mod:`pipeline.model.planning.stn`), in which a conflict is found before any
 optimisation and named by the constraints of a negative cycle. "One action at a time"
 is a disjunction, which a linear program cannot express, so it is settled first:
 
 1. Hands. Two actions the network does not let follow one another must overlap and go
    on different hands, a two-colouring of the graph of such pairs; each connected part
    of it takes the colouring that agrees most with the hands seen doing its actions.
-2. Orders. A depth-first search (:class:`~pipeline.model.planner.HandOrderSearch`)
+2. Orders. A depth-first search (:class:`~pipeline.model.planning.orders.HandOrderSearch`)
    tries each hand's actions in the order of a key and keeps the first order the
    network allows. The keys (:data:`OrderKey`) put a subtask's actions together, as
    people do them; ``best`` tries every order of the subtasks the model allows and
    keeps the plan that meets its targets best.
 
 The timing is then a lexicographic linear program (HiGHS,
-:func:`~pipeline.model.stn.best_timing`): exact and deterministic.
+:func:`~pipeline.model.planning.stn.best_timing`): exact and deterministic.
 
 For the paper's two actions, "hold cup contains pour milk" with SSTTCs start-start
 -0.5 s and end-end 0.5 s, the plan starts pouring 0.5 s after the cup is held and ends
@@ -55,16 +55,9 @@ from numpy.typing import NDArray
 from pipeline.defaults import DEFAULT_MARGIN, DEFAULT_TARGET_MIN_STD, OrderKey
 from pipeline.errors import InfeasibleError, SpecError
 from pipeline.model.actions import HANDS, Hand
-from pipeline.model.allen import (
-    KEYPOINTS_BY_NAME,
-    Relation,
-    classify,
-    point_conditions,
-)
-from pipeline.model.constraints import STTC, TaskConstraints
-from pipeline.model.fuzzy import DEFAULT_EPSILON
-from pipeline.model.planner import HandOrderSearch
-from pipeline.model.stn import (
+from pipeline.model.constraints.task import STTC, TaskConstraints
+from pipeline.model.planning.orders import HandOrderSearch
+from pipeline.model.planning.stn import (
     INF,
     Bound,
     PointIndex,
@@ -73,6 +66,13 @@ from pipeline.model.stn import (
     best_timing,
     point_bound,
 )
+from pipeline.model.relations.allen import (
+    KEYPOINTS_BY_NAME,
+    Relation,
+    classify,
+    point_conditions,
+)
+from pipeline.model.relations.fuzzy import DEFAULT_EPSILON
 
 __all__ = [
     "DEFAULT_MARGIN",

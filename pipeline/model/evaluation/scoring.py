@@ -1,7 +1,7 @@
 """Scoring learned constraints against a ground truth (docs/design.md, "Scoring").
 
 STTCs are compared as normalised triples ``(a1, relation, a2)`` with ``a1 < a2``
-(:func:`pipeline.model.truth.normalise`):
+(:func:`pipeline.model.evaluation.truth.normalise`):
 
 * a **true positive** is a truth STTC inferred with the same relation;
 * a **false positive** is an inferred STTC that is not a truth STTC: a wrong relation on
@@ -27,11 +27,11 @@ from typing import Any, Literal
 
 import networkx as nx
 
-from pipeline.model.allen import Relation, converse, mask
-from pipeline.model.constraints import TaskConstraints
-from pipeline.model.network import closure
-from pipeline.model.subtasks import SEPARATING
-from pipeline.model.truth import Truth, normalise
+from pipeline.model.constraints.subtasks import SEPARATING
+from pipeline.model.constraints.task import TaskConstraints
+from pipeline.model.evaluation.truth import Truth, normalise
+from pipeline.model.relations.allen import Relation, converse, mask
+from pipeline.model.relations.network import closure
 
 __all__ = [
     "Score",
@@ -272,7 +272,7 @@ def score(
 def truth_relation(truth: Truth, a1: str, a2: str) -> str:
     """Return what the truth says of (a1, a2), read in that order ("" if nothing).
 
-    >>> from pipeline.model.truth import TruthConstraint
+    >>> from pipeline.model.evaluation.truth import TruthConstraint
     >>> t = Truth(
     ...     "t", ("a", "b"), (TruthConstraint("a", "during", "b", "specified"),), (), (), (), ()
     ... )

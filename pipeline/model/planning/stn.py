@@ -1,6 +1,6 @@
 """Simple temporal networks: conjunctions of bounds on differences of time points.
 
-The synthetic task planner (:mod:`pipeline.model.planner`) turns a task spec into one:
+The synthetic task planner (:mod:`pipeline.model.synthesis.executions`) turns a task spec into one:
 durations, Allen constraints and the one-action-per-hand rule all become bounds
 ``lo <= t_j - t_i <= hi``. Such a network is consistent iff its distance graph has no
 negative cycle (Dechter, Meiri & Pearl 1991); the all-pairs shortest paths then give the
@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from scipy.optimize import linprog
 
 from pipeline.errors import InfeasibleError
-from pipeline.model.allen import Keypoints, PointRelation
+from pipeline.model.relations.allen import Keypoints, PointRelation
 
 __all__ = ["INF", "Bound", "PointIndex", "Target", "TemporalNetwork", "best_timing", "point_bound"]
 

@@ -10,7 +10,7 @@ then checked against it:
 
 - **STTCs** (:func:`check_relations`): each observation pair of a1 and a2 is classified
   crisply with the model's equality margin, by
-  :func:`~pipeline.model.inference.relation_counts` (the rule of the symbolic baseline
+  :func:`~pipeline.model.constraints.inference.relation_counts` (the rule of the symbolic baseline
   and of the truth); a pair that keeps the relation is kept, one of another relation
   violates it, and one that fits no relation under the margin (an interval no longer
   than twice the margin) is left out, as the baseline leaves it out. An STTC whose two
@@ -21,7 +21,7 @@ then checked against it:
   95.4 %). An SSTTC is one component of a GMM, so differences that belong to another
   component (another way of doing the task) fall outside it however well it is fitted:
   the shares are also given over the held-out differences the training GMM assigns to
-  that component (the one :func:`~pipeline.model.inference.select_component` chose).
+  that component (the one :func:`~pipeline.model.constraints.inference.select_component` chose).
 
 :func:`summarise` adds the checks up over demonstrations, folds, STTCs and SSTTCs: a
 rate is violated observation pairs over checked ones, a share differences within over
@@ -41,7 +41,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.defaults import DEFAULT_FOLDS
-from pipeline.model.allen import (
+from pipeline.model.apkm import APKM, mirror_samples
+from pipeline.model.constraints.baseline import relation_counts
+from pipeline.model.constraints.inference import select_component
+from pipeline.model.constraints.task import SSTTC, TaskConstraints
+from pipeline.model.mixture import Mixture
+from pipeline.model.relations.allen import (
     KEYPOINTS,
     KEYPOINTS_BY_NAME,
     RELATIONS,
@@ -50,11 +55,6 @@ from pipeline.model.allen import (
     converse,
     point_conditions,
 )
-from pipeline.model.apkm import APKM, mirror_samples
-from pipeline.model.baseline import relation_counts
-from pipeline.model.constraints import SSTTC, TaskConstraints
-from pipeline.model.inference import select_component
-from pipeline.model.mixture import Mixture
 
 __all__ = [
     "DEFAULT_FOLDS",
@@ -92,7 +92,7 @@ TWO_STD: Final = math.erf(2 / math.sqrt(2))
 Pair = tuple[str, str]
 Block = Mapping[Pair, NDArray[np.float64]]
 """One demonstration's keypoint differences: (a1, a2), a1 < a2 -> (4, m) in KEYPOINTS
-order, m its observation pairs (:attr:`pipeline.model.learning.Prepared.blocks`)."""
+order, m its observation pairs (:attr:`pipeline.model.evaluation.learning.Prepared.blocks`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -299,7 +299,7 @@ def check_relations(
 ) -> list[RelationCheck]:
     """Check each STTC ``(a1, relation, a2)`` on the observation pairs of one demonstration.
 
-    Each pair is classified by :func:`~pipeline.model.inference.relation_counts` with
+    Each pair is classified by :func:`~pipeline.model.constraints.inference.relation_counts` with
     margin ``epsilon``. STTCs whose actions do not co-occur in ``block`` give no check.
     Each check is reported with a1 < a2 (the relation read from a1 to a2).
 
@@ -348,7 +348,7 @@ def check_gaussians(
     """Check each SSTTC against the held-out differences of one demonstration.
 
     ``apkm`` is the model the SSTTCs were inferred from: its GMM of the SSTTC's pair and
-    keypoints, and the component :func:`~pipeline.model.inference.select_component`
+    keypoints, and the component :func:`~pipeline.model.constraints.inference.select_component`
     picks in it with margin ``epsilon``, tell which differences belong to the SSTTC's
     component. Without it (or if that component is not the SSTTC's), the component
     figures count no difference.

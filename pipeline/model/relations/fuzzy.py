@@ -37,7 +37,7 @@ and ``lift motor``, which 93 % of 35 demonstrations' observation pairs keep toge
 got a degree of 0.89 of not being ordered apart.
 
 **Interval relations.** An Allen relation is the conjunction of four point relations
-(:func:`pipeline.model.allen.point_conditions`, the grey conditions of Table II
+(:func:`pipeline.model.relations.allen.point_conditions`, the grey conditions of Table II
 included, since they change a fuzzy conjunction); the conjunction is Łukasiewicz's weak
 one, the minimum. The paper writes out the seven base relations; an inverse relation of
 (a1, a2) is its base relation on the mirrored APKM of (a2, a1), which is how it is
@@ -68,7 +68,9 @@ from numpy.typing import NDArray
 from scipy.special import ndtr
 
 from pipeline.defaults import DEFAULT_EPSILON
-from pipeline.model.allen import (
+from pipeline.model.apkm import PairModel
+from pipeline.model.mixture import Mixture
+from pipeline.model.relations.allen import (
     KEYPOINTS,
     RELATIONS,
     Keypoints,
@@ -78,8 +80,6 @@ from pipeline.model.allen import (
     mirror,
     point_conditions,
 )
-from pipeline.model.apkm import PairModel
-from pipeline.model.mixture import Mixture
 
 __all__ = [
     "BASE_RELATIONS",
@@ -310,7 +310,7 @@ def allen_degrees(
         resolution: Frame period (s) of the labels, 0 for none (:func:`counted_margin`).
 
     Returns:
-        Every relation in :data:`~pipeline.model.allen.RELATIONS` order -> degree in
+        Every relation in :data:`~pipeline.model.relations.allen.RELATIONS` order -> degree in
         [0, 1].
 
     >>> from pipeline.model.apkm import fit_apkm

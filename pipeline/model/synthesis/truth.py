@@ -1,141 +1,49 @@
-"""Ground truth of a synthetic task: the constraints a learner should find.
+"""The ground truth of a synthetic task, derived from its spec and executions.
 
-* **specified**: the Allen constraints the spec states for every execution;
-* **entailed**: every further relation between two actions that holds in all valid
-  executions: in each execution's temporal network the signs of all four keypoint
-  differences are forced, clear of the equality margin and the label noise, and the
-  relation they give is the same in every execution;
-* **ambiguous**: pairs scoring neither requires nor counts as wrong: pairs outside
-  these whose commonest relation, classified with the equality margin, holds in at
-  least ``threshold`` of the observation pairs of a large sample of demonstrations
-  (``common``), and true relations that the spec's label noise hides, holding in fewer
-  than ``identifiable`` of them (``hidden``). The sample carries the same label noise
-  as the demonstrations, so what is required is what a learner can see;
-* the **subtasks**: connected components of the actions under the specified and
-  entailed relations other than before/after (they must be the spec's subtasks);
-* the **subtask precedences**: S_i before S_j when a before-relation links them;
-* the **optional links**: pairs of actions of two subtasks that are not ordered apart in
-  at least ``threshold`` (but fewer than ``identifiable``) of the sampled observation
-  pairs; a learner that joins their subtasks is not wrong, as an STTC on an ambiguous
-  pair is not (:func:`pipeline.model.scoring.score`).
-
-Pairs are reported with ``a1 < a2`` (by id), the relation read from a1 to a2.
+:func:`task_truth` finds what :class:`~pipeline.model.evaluation.truth.Truth` holds
+(read its docstring for the parts): the specified relations from the spec; the entailed
+ones from each execution's temporal network, forced clear of the equality margin and
+the label noise; the ambiguous ones and the identifiable share from a sample of noisy
+demonstrations, counted crisply as the baseline counts; the subtasks and their
+precedences from the true relations.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from itertools import combinations
-from typing import Any, Final, Literal
+from typing import Final
 
 import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.errors import SpecError
-from pipeline.model.allen import (
+from pipeline.model.apkm import keypoint_differences
+from pipeline.model.constraints.baseline import relation_counts
+from pipeline.model.constraints.subtasks import find_partition, subtask_precedences
+from pipeline.model.evaluation.truth import (
+    IDENTIFIABLE,
+    Ambiguous,
+    Truth,
+    TruthConstraint,
+    normalise,
+)
+from pipeline.model.occurrences import occurrence_ids
+from pipeline.model.planning.stn import PointIndex, TemporalNetwork
+from pipeline.model.relations.allen import (
     KEYPOINTS,
     RELATIONS,
     PointRelation,
     Relation,
-    converse,
     point_conditions,
 )
-from pipeline.model.apkm import keypoint_differences
-from pipeline.model.baseline import relation_counts
-from pipeline.model.occurrences import occurrence_ids
-from pipeline.model.planner import Demonstration, Execution, execution_network
-from pipeline.model.stn import PointIndex, TemporalNetwork
-from pipeline.model.subtasks import find_partition, subtask_precedences
-from pipeline.model.taskspec import TaskSpec
+from pipeline.model.synthesis.executions import Demonstration, Execution, execution_network
+from pipeline.model.synthesis.taskspec import TaskSpec
 from pipeline.model.timebase import NS_PER_S
 
-__all__ = [
-    "IDENTIFIABLE",
-    "Ambiguous",
-    "AmbiguousKind",
-    "Truth",
-    "TruthConstraint",
-    "normalise",
-    "task_truth",
-]
+__all__ = ["task_truth"]
 
 _TOL: Final = 1e-9
-IDENTIFIABLE: Final = 0.95
-"""Least share of the sampled (noisy) observation pairs a true relation must hold in to
-be required of a learner."""
-
-
-@dataclass(frozen=True, slots=True)
-class TruthConstraint:
-    """One true STTC, ``a1 relation a2`` with a1 < a2."""
-
-    a1: str
-    relation: Relation
-    a2: str
-    kind: Literal["specified", "entailed"]
-
-
-AmbiguousKind = Literal["common", "hidden"]
-
-
-@dataclass(frozen=True, slots=True)
-class Ambiguous:
-    """A pair whose ``relation`` holds in ``frequency`` of the sampled observation pairs.
-
-    ``common``: not a true relation, but its pair's commonest one; ``hidden``: a true
-    relation that the label noise hides too often for a learner to be held to it.
-    """
-
-    a1: str
-    relation: Relation
-    a2: str
-    frequency: float
-    kind: AmbiguousKind = "common"
-
-
-@dataclass(frozen=True, slots=True)
-class Truth:
-    """The ground truth of a task (see the module docstring)."""
-
-    task: str
-    actions: tuple[str, ...]
-    sttcs: tuple[TruthConstraint, ...]
-    ambiguous: tuple[Ambiguous, ...]
-    subtasks: tuple[tuple[str, ...], ...]
-    subtask_names: tuple[str, ...]
-    subtask_precedences: tuple[tuple[int, int], ...]
-    parameters: dict[str, Any] = field(default_factory=dict)
-    optional_links: tuple[tuple[str, str], ...] = ()
-
-    @property
-    def boundary_noise(self) -> float:
-        """The std (s) of the labels' boundary noise the truth was made for (0: none).
-
-        >>> Truth("t", (), (), (), (), (), (), {"noise": {"boundary": 0.1}}).boundary_noise
-        0.1
-        """
-        # The truth's schema holds it to a number; truths of older versions have none.
-        return float(self.parameters.get("noise", {}).get("boundary", 0.0))
-
-    @property
-    def label(self) -> str:
-        """The task, with its boundary noise when it has some: how reports name it.
-
-        >>> Truth("t", (), (), (), (), (), (), {"noise": {"boundary": 0.1}}).label
-        't, boundary noise 0.1 s'
-        """
-        sigma = self.boundary_noise
-        return f"{self.task}, boundary noise {sigma:g} s" if sigma else self.task
-
-
-def normalise(a1: str, relation: Relation, a2: str) -> tuple[str, Relation, str]:
-    """Return the pair with ``a1 < a2``, the relation turned with it.
-
-    >>> normalise("pour milk", "during", "hold cup")
-    ('hold cup', 'contains', 'pour milk')
-    """
-    return (a1, relation, a2) if a1 < a2 else (a2, converse(relation), a1)
 
 
 def _forced_sign(lo: float, hi: float, margin: float, slack: float) -> PointRelation | None:
@@ -251,7 +159,7 @@ def _subtasks(
 ) -> tuple[tuple[tuple[str, ...], ...], tuple[str, ...]]:
     """The subtasks a learner can find, and their names.
 
-    They are tied as :func:`~pipeline.model.subtasks.find_partition` ties them: by the
+    They are tied as :func:`~pipeline.model.constraints.subtasks.find_partition` ties them: by the
     required relations other than before/after, and by the pairs that are not ordered
     apart in at least ``identifiable`` of the sampled observation pairs. Without
     annotation noise they must be the spec's subtasks; with it, the noise may hide what

@@ -1,7 +1,7 @@
 """Path consistency on networks of Allen relations: the one implementation.
 
 A network holds, for every ordered pair of actions, the mask of the relations still
-possible between them (:data:`~pipeline.model.allen.ALL` when unconstrained). Narrowing
+possible between them (:data:`~pipeline.model.relations.allen.ALL` when unconstrained). Narrowing
 one pair and propagating Allen's composition through every triangle it is part of
 (Mackworth's PC-2, from that edge alone) keeps the network path-consistent; a pair
 whose mask empties shows that the constraints cannot all hold. PC is not complete for
@@ -10,7 +10,7 @@ networks of single relations it decides consistency, and a single relation left 
 always entailed.
 
 Three users: the greedy STTC assignment
-(:class:`~pipeline.model.inference.GreedyAssigner`), which tries each candidate and
+(:class:`~pipeline.model.constraints.inference.GreedyAssigner`), which tries each candidate and
 undoes those that fail; :func:`path_consistent`; and the closure of a truth's STTCs
 that scoring compares with (:func:`closure`).
 """
@@ -23,7 +23,7 @@ from functools import lru_cache
 from typing import Any, Final
 
 from pipeline.errors import InfeasibleError
-from pipeline.model.allen import ALL, Relation, compose_masks, converse_mask, mask
+from pipeline.model.relations.allen import ALL, Relation, compose_masks, converse_mask, mask
 
 __all__ = ["Network", "closure", "path_consistent"]
 
@@ -165,7 +165,7 @@ def closure(
     Returns:
         (a1, a2) with a1 < a2 -> mask of the relations a1 can have to a2.
 
-    >>> from pipeline.model.allen import relations_of
+    >>> from pipeline.model.relations.allen import relations_of
     >>> c = closure(["a", "b", "c"], [("a", "before", "b"), ("b", "before", "c")])
     >>> relations_of(c["a", "c"])
     ('before',)

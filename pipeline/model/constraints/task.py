@@ -1,6 +1,6 @@
 """The learned temporal task model: symbolic and subsymbolic constraints (plain data).
 
-:mod:`pipeline.model.inference` builds a :class:`TaskConstraints` from an APKM;
+:mod:`pipeline.model.constraints.inference` builds a :class:`TaskConstraints` from an APKM;
 :mod:`pipeline.io.constraints` reads and writes it as ``constraints.json``; scoring,
 reports and planning read it.
 """
@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from pipeline.defaults import Method
-from pipeline.model.allen import Relation
 from pipeline.model.apkm import DurationStats
-from pipeline.model.subtasks import Merge
+from pipeline.model.constraints.subtasks import Merge
+from pipeline.model.relations.allen import Relation
 
 __all__ = ["SSTTC", "STTC", "Dropped", "Method", "PairDegrees", "TaskConstraints"]
 

@@ -1,9 +1,9 @@
 """Annotation noise: how people who label video segment one hand's true actions.
 
 ``ttm-pipe synth`` first times every action of a demonstration exactly
-(:mod:`pipeline.model.planner`); a person stepping through the video then labels it.
+(:mod:`pipeline.model.synthesis.executions`); a person stepping through the video then labels it.
 Labels made that way disagree with the true boundaries, and with other people's, in
-ways that matter to a learner (:class:`~pipeline.model.taskspec.AnnotationNoise`):
+ways that matter to a learner (:class:`~pipeline.model.synthesis.taskspec.AnnotationNoise`):
 
 1. a segment is not labelled at all (``missed``);
 2. a short segment is folded into a neighbour on the same hand (``merge``), which then
@@ -27,7 +27,7 @@ from typing import Final
 
 import numpy as np
 
-from pipeline.model.taskspec import AnnotationNoise
+from pipeline.model.synthesis.taskspec import AnnotationNoise
 
 __all__ = ["Segment", "annotate"]
 
@@ -90,7 +90,7 @@ def annotate(
     Returns:
         The labelled segments, in order; cuts that were shared stay shared.
 
-    >>> from pipeline.model.taskspec import AnnotationNoise
+    >>> from pipeline.model.synthesis.taskspec import AnnotationNoise
     >>> rng = np.random.default_rng(0)
     >>> labels = annotate([("a", 0.0, 1.0), ("b", 1.0, 2.0)], AnnotationNoise(boundary=0.1), rng)
     >>> labels[0][2] == labels[1][1]  # the shared cut moved once, for both

@@ -19,9 +19,9 @@ before, so :class:`Learner` keeps what a new demonstration does not change:
   kernels of :mod:`~pipeline.model.mixture.kernel` (a scenario runs long enough to repay
   their load).
 
-Every step's inference is the one of :func:`~pipeline.model.inference.infer_constraints`
-(degrees, greedy path-consistent STTCs, subtasks), without the SSTTCs, which are not
-scored.
+Every step's inference is the one of
+:func:`~pipeline.model.constraints.inference.infer_constraints` (degrees, greedy
+path-consistent STTCs, subtasks), without the SSTTCs, which are not scored.
 """
 
 from __future__ import annotations
@@ -34,17 +34,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.defaults import METHODS
-from pipeline.model.allen import KEYPOINTS, RELATIONS, Keypoints, Relation
 from pipeline.model.apkm import PairModel, keypoint_differences
-from pipeline.model.baseline import frequencies, relation_counts_of
-from pipeline.model.constraints import Method, PairDegrees, TaskConstraints
-from pipeline.model.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
-from pipeline.model.inference import DEFAULT_TAU, GreedyAssigner, find_subtasks
+from pipeline.model.constraints.baseline import frequencies, relation_counts_of
+from pipeline.model.constraints.inference import DEFAULT_TAU, GreedyAssigner, find_subtasks
+from pipeline.model.constraints.task import Method, PairDegrees, TaskConstraints
+from pipeline.model.evaluation.scoring import Score, closure_of, score
+from pipeline.model.evaluation.truth import Truth
 from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig
 from pipeline.model.mixture import kernel as em_kernel
 from pipeline.model.mixture.batched import SweepFits, fit_sweeps
-from pipeline.model.scoring import Score, closure_of, score
-from pipeline.model.truth import Truth
+from pipeline.model.relations.allen import KEYPOINTS, RELATIONS, Keypoints, Relation
+from pipeline.model.relations.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
 
 __all__ = [
     "METHODS",
@@ -69,7 +69,7 @@ class Prepared:
     Attributes:
         demos: Demonstration ids, sorted; scenarios index into them.
         blocks: Per demonstration, (a1, a2) with a1 < a2 -> (4, m) differences in
-            :data:`~pipeline.model.allen.KEYPOINTS` order, m its observation pairs.
+            :data:`~pipeline.model.relations.allen.KEYPOINTS` order, m its observation pairs.
         actions: Per demonstration, the actions it holds.
     """
 

@@ -16,7 +16,8 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeline.model.allen import (
+from pipeline.model.apkm import PairModel
+from pipeline.model.relations.allen import (
     KEYPOINTS,
     RELATIONS,
     Keypoints,
@@ -24,8 +25,7 @@ from pipeline.model.allen import (
     Relation,
     point_conditions,
 )
-from pipeline.model.apkm import PairModel
-from pipeline.model.fuzzy import DEFAULT_EPSILON, check_epsilon
+from pipeline.model.relations.fuzzy import DEFAULT_EPSILON, check_epsilon
 
 __all__ = ["frequencies", "relation_counts", "relation_counts_of", "symbolic_degrees"]
 
@@ -46,7 +46,7 @@ def symbolic_degrees(pair: PairModel, eps: float = DEFAULT_EPSILON) -> dict[Rela
     The pure-symbolic baseline (docs/design.md, "Baseline"): row i of the aligned samples is
     one observation pair; its relation is the one whose four point conditions hold for
     (ss, se, es, ee) of the row with equality margin ``eps`` (as
-    :func:`~pipeline.model.allen.classify` decides). Rows that match no relation (an
+    :func:`~pipeline.model.relations.allen.classify` decides). Rows that match no relation (an
     interval no longer than ``2 * eps``) are left out of the count.
 
     Args:
@@ -68,7 +68,7 @@ def relation_counts(
     """(13,) how many rows of aligned samples each crisp relation holds on, RELATIONS order.
 
     Counts add up over demonstrations, so a learner that adds one demonstration at a
-    time classifies only its rows (:mod:`pipeline.model.learning`).
+    time classifies only its rows (:mod:`pipeline.model.evaluation.learning`).
 
     Raises:
         ValueError: ``eps`` is negative or NaN.

@@ -26,7 +26,7 @@ from typing import Final
 
 import networkx as nx
 
-from pipeline.model.allen import Relation
+from pipeline.model.relations.allen import Relation
 
 __all__ = [
     "SEPARATING",

@@ -1,0 +1,9 @@
+"""Timed plans on simple temporal networks.
+
+* :mod:`~pipeline.model.planning.stn`: simple temporal networks, and Allen relations as
+  bounds on their time points;
+* :mod:`~pipeline.model.planning.orders`: the orders of one hand's actions that keep a
+  network consistent;
+* :mod:`~pipeline.model.planning.plan`: timed bimanual plans from a learned model (the
+  paper's synchronisation of movement primitives).
+"""
