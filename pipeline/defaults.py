@@ -42,7 +42,7 @@ OrderKey = Literal["best", "observed", "id"]
 """How the planner orders a hand's actions where no constraint does. ``observed``:
 subtask by subtask, the subtasks by the mean start of their actions, and within a
 subtask by mean start. ``best``: every order of the subtasks that the model's subtask
-precedences allow (up to ``pipeline.model.planning.plan.MAX_SUBTASK_ORDERS``), keeping the plan
+precedences allow (up to ``pipeline.model.planning.orders.MAX_SUBTASK_ORDERS``), keeping the plan
 that meets its targets best. ``id``: by action id."""
 
 RecordingFormat = Literal["mcap", "mcap-json", "ros2", "ros2-mcap", "ros1", "csv", "bimacs"]

@@ -134,6 +134,21 @@ def test_the_design_document_names_only_files_and_functions_that_exist() -> None
     assert [n for n in sorted(names) if not resolves(n)] == []
 
 
+# A docstring's cross-reference, :func:`~pipeline.model.apkm.fit_apkm` and the like.
+_CODE_NAME = re.compile(r":(?:mod|func|class|meth|attr|data|exc):`~?(pipeline(?:\.\w+)+)`")
+
+
+def test_the_code_cross_references_only_what_exists() -> None:
+    # Modules move: a docstring that still names the old place misleads its reader.
+    names = {
+        (str(file.relative_to(ROOT)), name)
+        for file in sorted((ROOT / "pipeline").rglob("*.py"))
+        for name in _CODE_NAME.findall(file.read_text(encoding="utf-8"))
+    }
+    assert len(names) > 100
+    assert [(f, n) for f, n in sorted(names) if not resolves(n)] == []
+
+
 def test_a_moved_module_or_function_is_not_resolved() -> None:
     assert resolves("pipeline.model.relations.allen.point_conditions")
     assert not resolves("pipeline.model.relations.allen.no_such_function")

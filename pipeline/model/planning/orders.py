@@ -1,4 +1,4 @@
-"""The orders of one hand's actions that keep a temporal network consistent.
+"""The orders of each hand's actions that keep a temporal network consistent.
 
 Two planners need them: the exhaustive one of ``ttm-pipe synth``
 (:mod:`pipeline.model.synthesis.executions`) enumerates every order, the timed bimanual
@@ -9,13 +9,32 @@ puts its end before the start of everything the hand has left.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from typing import Protocol
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from itertools import islice
+from typing import Final, Protocol
 
+import networkx as nx
+
+from pipeline.defaults import OrderKey
 from pipeline.errors import InfeasibleError, SpecError
-from pipeline.model.planning.stn import INF, Bound, TemporalNetwork
+from pipeline.model.actions import HANDS, Hand
+from pipeline.model.constraints.task import TaskConstraints
+from pipeline.model.planning.stn import INF, Bound, PointIndex, TemporalNetwork
 
-__all__ = ["HandOrderSearch", "Points"]
+__all__ = [
+    "MAX_SUBTASK_ORDERS",
+    "HandOrderSearch",
+    "Points",
+    "SortKey",
+    "hand_orders",
+    "sort_keys",
+]
+
+SortKey = Callable[[str], tuple[float, float, str]]
+"""Orders a hand's actions: (rank of the action's subtask, mean start, id)."""
+
+MAX_SUBTASK_ORDERS: Final = 720  # orders ``best`` tries: all of 6 free subtasks
+_SEARCH_BUDGET: Final = 100_000  # trial networks of the order search before it gives up
 
 
 class Points(Protocol):
@@ -69,3 +88,68 @@ class HandOrderSearch:
                 self.conflict = self.conflict or err
                 continue
             yield from self.orders(trial, hand, rest, (*placed, action))
+
+
+def _starts(model: TaskConstraints) -> dict[str, float]:
+    """Each action's mean observed start (0 for a model that did not record it)."""
+    return {a: d.start if d.start is not None else 0.0 for a, d in model.durations.items()}
+
+
+def _observed_subtasks(model: TaskConstraints, selection: Sequence[str]) -> list[tuple[str, ...]]:
+    """The model's subtasks, restricted to ``selection``, by their actions' mean start."""
+    starts, chosen = _starts(model), set(selection)
+    subtasks = [tuple(a for a in s if a in chosen) for s in model.subtasks]
+    subtasks = [s for s in subtasks if s]
+    return sorted(subtasks, key=lambda s: (sum(starts[a] for a in s) / len(s), s))
+
+
+def _sort_key(model: TaskConstraints, subtasks: Sequence[tuple[str, ...]]) -> SortKey:
+    """Actions by the position of their subtask in ``subtasks``, then mean start, then id."""
+    starts = _starts(model)
+    rank = {a: float(k) for k, s in enumerate(subtasks) for a in s}
+    return lambda a: (rank.get(a, 0.0), starts.get(a, 0.0), a)
+
+
+def sort_keys(model: TaskConstraints, selection: Sequence[str], order: OrderKey) -> list[SortKey]:
+    """The keys to order the hands by, the preferred first (see :data:`OrderKey`)."""
+    if order == "id":
+        return [lambda a: (0.0, 0.0, a)]
+    observed = _observed_subtasks(model, selection)
+    keys = [_sort_key(model, observed)]
+    if order == "best":
+        # The model's subtask precedences restrict the orders worth trying.
+        position = {s: k for k, s in enumerate(observed)}
+        of = {a: s for s in observed for a in s}
+        graph: nx.DiGraph[tuple[str, ...]] = nx.DiGraph()
+        graph.add_nodes_from(observed)
+        chosen = set(selection)
+        restricted = [next((a for a in s if a in chosen), None) for s in model.subtasks]
+        for i, j in model.subtask_precedences:
+            first, then = restricted[i], restricted[j]
+            if first is not None and then is not None:
+                graph.add_edge(of[first], of[then])
+        if not nx.is_directed_acyclic_graph(graph):  # pragma: no cover - inference orders them
+            return keys
+        orders = islice(nx.all_topological_sorts(graph), MAX_SUBTASK_ORDERS)
+        ranked = sorted(orders, key=lambda o: [position[s] for s in o])
+        keys.extend(_sort_key(model, o) for o in ranked if list(o) != observed)
+    return keys
+
+
+def hand_orders(
+    hands: Mapping[str, Hand], index: PointIndex, network: TemporalNetwork, key: SortKey
+) -> tuple[dict[Hand, tuple[str, ...]], TemporalNetwork]:
+    """The first order of each hand (by ``key``) that the network allows."""
+    mine = {h: sorted((a for a in hands if hands[a] == h), key=key) for h in HANDS}
+    search = HandOrderSearch(index, budget=_SEARCH_BUDGET)
+    try:
+        for left, after_left in search.orders(network, "left", mine["left"], ()):
+            for right, after_both in search.orders(after_left, "right", mine["right"], ()):
+                return {"left": left, "right": right}, after_both
+    except SpecError as err:
+        msg = f"no plan: {err}; select fewer actions or order them by constraints"
+        raise InfeasibleError(msg) from None
+    reason = str(search.conflict) if search.conflict else "no order of the hands fits"
+    conflicts = search.conflict.conflicts if search.conflict else ()
+    msg = f"no plan: {reason}"
+    raise InfeasibleError(msg, conflicts)

@@ -23,14 +23,15 @@ temporal network (:mod:`pipeline.model.planning.stn`), in which a conflict is fo
 optimisation and named by the constraints of a negative cycle. "One action at a time"
 is a disjunction, which a linear program cannot express, so it is settled first:
 
-1. Hands. Two actions the network does not let follow one another must overlap and go
-   on different hands, a two-colouring of the graph of such pairs; each connected part
-   of it takes the colouring that agrees most with the hands seen doing its actions.
-2. Orders. A depth-first search (:class:`~pipeline.model.planning.orders.HandOrderSearch`)
-   tries each hand's actions in the order of a key and keeps the first order the
-   network allows. The keys (:data:`OrderKey`) put a subtask's actions together, as
-   people do them; ``best`` tries every order of the subtasks the model allows and
-   keeps the plan that meets its targets best.
+1. Hands (:mod:`.hands`). Two actions the network does not let follow one another
+   must overlap and go on different hands, a two-colouring of the graph of such pairs;
+   each connected part of it takes the colouring that agrees most with the hands seen
+   doing its actions.
+2. Orders (:mod:`.orders`). A depth-first search tries each hand's actions in the
+   order of a key and keeps the first order the network allows. The keys
+   (:data:`OrderKey`) put a subtask's actions together, as people do them; ``best``
+   tries every order of the subtasks the model allows and keeps the plan that meets its
+   targets best.
 
 The timing is then a lexicographic linear program (HiGHS,
 :func:`~pipeline.model.planning.stn.best_timing`): exact and deterministic.
@@ -43,20 +44,20 @@ the duration with the larger variance.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from itertools import combinations, islice, pairwise
+from itertools import pairwise
 from typing import Any, Final, get_args
 
-import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.defaults import DEFAULT_MARGIN, DEFAULT_TARGET_MIN_STD, OrderKey
-from pipeline.errors import InfeasibleError, SpecError
+from pipeline.errors import InfeasibleError
 from pipeline.model.actions import HANDS, Hand
 from pipeline.model.constraints.task import STTC, TaskConstraints
-from pipeline.model.planning.orders import HandOrderSearch
+from pipeline.model.planning.hands import assign_hands
+from pipeline.model.planning.orders import hand_orders, sort_keys
 from pipeline.model.planning.stn import (
     INF,
     Bound,
@@ -88,11 +89,8 @@ __all__ = [
     "within_one_std",
 ]
 
-SortKey = Callable[[str], tuple[float, float, str]]
 ORDER_KEYS: Final[tuple[OrderKey, ...]] = get_args(OrderKey)
 
-MAX_SUBTASK_ORDERS: Final = 720  # orders ``best`` tries: all of 6 free subtasks
-_SEARCH_BUDGET: Final = 100_000  # trial networks of the order search before it gives up
 _NS_DECIMALS: Final = 9
 PLAN_RESOLUTION: Final = 1e-9  # s: a difference of two times rounded to ns is this far off
 
@@ -217,110 +215,6 @@ def ssttcs_within_one_std(plan: Plan) -> tuple[int, int]:
     return sum(within_one_std(plan, t) for t in ssttcs), len(ssttcs)
 
 
-def _assign_hands(  # noqa: PLR0913 - the plan's parts so far
-    model: TaskConstraints,
-    selection: Sequence[str],
-    index: PointIndex,
-    network: TemporalNetwork,
-    config: PlanConfig,
-    *,
-    key: SortKey,
-) -> dict[str, Hand]:
-    """The hand of each action: two actions that must overlap go on different hands.
-
-    Two actions must overlap when the network allows neither to end before the other
-    starts (an STTC such as during, or one implied by several constraints and the
-    durations). These pairs make a graph that must be two-coloured; each connected
-    component has two colourings, and takes the one that puts more of its observations
-    on the hands that did them (the hands asked for win; a tie puts its first action
-    by the order key on the left hand). Recordings where people swap hands count both
-    ways, so the graph, not the counts, decides.
-    """
-    graph: nx.Graph[str] = nx.Graph()
-    graph.add_nodes_from(selection)
-    for a, b in combinations(selection, 2):
-        forward = _precede(index, network, a, b)
-        backward = _precede(index, network, b, a) if forward else None
-        if forward and backward:
-            names = tuple(sorted({*forward.conflicts, *backward.conflicts} - {"one hand"}))
-            graph.add_edge(a, b, conflicts=names)
-    hands: dict[str, Hand] = {}
-    for component in sorted(nx.connected_components(graph), key=lambda c: min(map(key, c))):
-        side = _two_colouring(graph, sorted(component, key=key))
-        flipped = {a: 1 - s for a, s in side.items()}
-        pinned = {a: HANDS.index(h) for a, h in config.hands.items() if a in component}
-        options = [c for c in (side, flipped) if all(c[a] == s for a, s in pinned.items())]
-        if not options:
-            raise _pin_conflict(graph, side, pinned, config.hands)
-
-        def agreement(colouring: dict[str, int]) -> int:
-            stats = model.durations
-            return sum(stats[a].hands.get(HANDS[s], 0) for a, s in colouring.items())
-
-        best = max(options, key=agreement)  # max keeps the first on a tie: side
-        hands.update({a: HANDS[s] for a, s in best.items()})
-    return hands
-
-
-def _pin_conflict(
-    graph: nx.Graph[str],
-    side: Mapping[str, int],
-    pinned: Mapping[str, int],
-    asked: Mapping[str, Hand],
-) -> InfeasibleError:
-    """The error for hands asked for that no colouring of the component obeys."""
-    for a, b in combinations(sorted(pinned), 2):
-        if (side[a] == side[b]) != (pinned[a] == pinned[b]):
-            path = nx.shortest_path(graph, a, b)
-            conflicts = sorted({c for u, v in pairwise(path) for c in graph[u][v]["conflicts"]})
-            pins = [f"{x} on the {asked[x]} hand" for x in (a, b)]
-            overlap = "must overlap" if len(path) == 2 else "must each overlap the next"  # noqa: PLR2004
-            msg = (
-                f"no plan: the hands asked for ({'; '.join(pins)}) contradict: "
-                f"{' and '.join(path)} {overlap} (constraints: {'; '.join(conflicts)})"
-            )
-            return InfeasibleError(msg, (*pins, *conflicts))
-    msg = "no plan: the hands asked for contradict the constraints"  # pragma: no cover
-    return InfeasibleError(msg)  # pragma: no cover
-
-
-def _two_colouring(graph: nx.Graph[str], component: Sequence[str]) -> dict[str, int]:
-    """Sides 0/1 with every edge across, the first action on 0, by breadth-first search.
-
-    Raises:
-        InfeasibleError: An odd cycle: three or more actions that would have to happen
-            at once on two hands; names the STTCs on the cycle.
-    """
-    root = component[0]
-    side, parent = {root: 0}, {root: root}
-    queue = [root]
-    for u in queue:
-        for v in sorted(graph[u]):
-            if v not in side:
-                side[v], parent[v] = 1 - side[u], u
-                queue.append(v)
-            elif side[v] == side[u]:
-                path_u, path_v = _to_root(parent, u), _to_root(parent, v)
-                common = next(a for a in path_u if a in path_v)
-                cycle = path_u[: path_u.index(common) + 1]
-                cycle += reversed(path_v[: path_v.index(common)])
-                edges = list(pairwise([*cycle, u]))
-                conflicts = sorted({c for a, b in edges for c in graph[a][b]["conflicts"]})
-                msg = (
-                    "no plan: two hands cannot do these actions, each of which must overlap "
-                    f"the next: {', '.join(cycle)} (constraints: {'; '.join(conflicts)})"
-                )
-                raise InfeasibleError(msg, tuple(conflicts))
-    return side
-
-
-def _to_root(parent: Mapping[str, str], a: str) -> list[str]:
-    path = [a]
-    while parent[path[-1]] != path[-1]:
-        path.append(parent[path[-1]])
-    return path
-
-
 def _check(model: TaskConstraints, selection: Sequence[str], config: PlanConfig) -> None:
     if unknown := [a for a in selection if a not in model.actions]:
         msg = f"no action {unknown[0]!r} in the model"
@@ -383,86 +277,6 @@ def _network(
         raise InfeasibleError(msg, err.conflicts) from None
 
 
-def _precede(
-    index: PointIndex, network: TemporalNetwork, a: str, b: str
-) -> InfeasibleError | None:
-    """Why ``a`` cannot end before ``b`` starts (``None`` if it can)."""
-    trial = network.copy()
-    label = "one hand"
-    try:
-        trial.add(Bound(index.end(a), index.start(b), 0.0, INF, label))
-    except InfeasibleError as err:
-        return err
-    return None
-
-
-def _starts(model: TaskConstraints) -> dict[str, float]:
-    """Each action's mean observed start (0 for a model that did not record it)."""
-    return {a: d.start if d.start is not None else 0.0 for a, d in model.durations.items()}
-
-
-def _observed_subtasks(model: TaskConstraints, selection: Sequence[str]) -> list[tuple[str, ...]]:
-    """The model's subtasks, restricted to ``selection``, by their actions' mean start."""
-    starts, chosen = _starts(model), set(selection)
-    subtasks = [tuple(a for a in s if a in chosen) for s in model.subtasks]
-    subtasks = [s for s in subtasks if s]
-    return sorted(subtasks, key=lambda s: (sum(starts[a] for a in s) / len(s), s))
-
-
-def _sort_key(model: TaskConstraints, subtasks: Sequence[tuple[str, ...]]) -> SortKey:
-    """Actions by the position of their subtask in ``subtasks``, then mean start, then id."""
-    starts = _starts(model)
-    rank = {a: float(k) for k, s in enumerate(subtasks) for a in s}
-    return lambda a: (rank.get(a, 0.0), starts.get(a, 0.0), a)
-
-
-def _sort_keys(
-    model: TaskConstraints, selection: Sequence[str], config: PlanConfig
-) -> list[SortKey]:
-    """The keys to order the hands by, the preferred first (see :data:`OrderKey`)."""
-    if config.order == "id":
-        return [lambda a: (0.0, 0.0, a)]
-    observed = _observed_subtasks(model, selection)
-    keys = [_sort_key(model, observed)]
-    if config.order == "best":
-        # The model's subtask precedences restrict the orders worth trying.
-        position = {s: k for k, s in enumerate(observed)}
-        of = {a: s for s in observed for a in s}
-        graph: nx.DiGraph[tuple[str, ...]] = nx.DiGraph()
-        graph.add_nodes_from(observed)
-        chosen = set(selection)
-        restricted = [next((a for a in s if a in chosen), None) for s in model.subtasks]
-        for i, j in model.subtask_precedences:
-            first, then = restricted[i], restricted[j]
-            if first is not None and then is not None:
-                graph.add_edge(of[first], of[then])
-        if not nx.is_directed_acyclic_graph(graph):  # pragma: no cover - inference orders them
-            return keys
-        orders = islice(nx.all_topological_sorts(graph), MAX_SUBTASK_ORDERS)
-        ranked = sorted(orders, key=lambda o: [position[s] for s in o])
-        keys.extend(_sort_key(model, o) for o in ranked if list(o) != observed)
-    return keys
-
-
-def _orders(
-    hands: Mapping[str, Hand], index: PointIndex, network: TemporalNetwork, key: SortKey
-) -> tuple[dict[Hand, tuple[str, ...]], TemporalNetwork]:
-    """The first order of each hand (by ``key``) that the network allows."""
-    mine = {h: sorted((a for a in hands if hands[a] == h), key=key) for h in HANDS}
-    search = HandOrderSearch(index, budget=_SEARCH_BUDGET)
-    try:
-        for left, after_left in search.orders(network, "left", mine["left"], ()):
-            for right, after_both in search.orders(after_left, "right", mine["right"], ()):
-                return {"left": left, "right": right}, after_both
-    except SpecError as err:
-        msg = f"no plan: {err}; select fewer actions or order them by constraints"
-        raise InfeasibleError(msg) from None
-    reason = str(search.conflict) if search.conflict else "no order of the hands fits"
-    conflicts = search.conflict.conflicts if search.conflict else ()
-    msg = f"no plan: {reason}"
-    raise InfeasibleError(msg, conflicts)
-
-
 def _targets(
     model: TaskConstraints, selection: Sequence[str], index: PointIndex, config: PlanConfig
 ) -> tuple[list[Target], list[PlanTarget]]:
@@ -514,15 +328,15 @@ def plan_task(
     sttcs = tuple(c for c in model.sttcs if c.a1 in chosen and c.a2 in chosen)
     index = PointIndex(selection)
     network = _network(model, selection, index, sttcs, config)
-    keys = _sort_keys(model, selection, config)
-    hands = _assign_hands(model, selection, index, network, config, key=keys[0])
+    keys = sort_keys(model, selection, config.order)
+    hands = assign_hands(model, selection, index, network, config.hands, key=keys[0])
     lp, described = _targets(model, selection, index, config)
     bands = [max(t.std, config.min_std) for t in described]
     best: tuple[tuple[float, float], NDArray[np.float64], dict[Hand, tuple[str, ...]]] | None
     best, error = None, None
     for key in keys:
         try:
-            orders, ordered = _orders(hands, index, network, key)
+            orders, ordered = hand_orders(hands, index, network, key)
         except InfeasibleError as err:
             error = error or err
             continue
