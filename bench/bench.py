@@ -67,7 +67,8 @@ from pipeline.errors import PipelineError
 from pipeline.io.atomic import atomic_output
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
-from pipeline.model.apkm import fit_apkm, keypoint_differences
+from pipeline.model.apkm import fit_apkm
+from pipeline.model.differences import keypoint_differences
 from pipeline.model.evaluation.learning import (
     Learner,
     LearningConfig,

@@ -34,7 +34,6 @@ from pipeline.io.tables import read_tagged_table
 from pipeline.limits import MAX_MODEL_SECONDS, MAX_SAMPLES_FILE_BYTES
 from pipeline.model.apkm import (
     APKM,
-    NS_DECIMALS,
     DurationStats,
     KeypointSets,
     PairModel,
@@ -42,6 +41,7 @@ from pipeline.model.apkm import (
 )
 from pipeline.model.mixture import Mixture
 from pipeline.model.relations.allen import KEYPOINTS, Keypoints
+from pipeline.model.timebase import NS_DECIMALS
 
 __all__ = [
     "APKM_CONTRACT",

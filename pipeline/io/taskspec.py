@@ -9,7 +9,8 @@ from pipeline.errors import InputError, SpecError
 from pipeline.io.contracts import schema_error
 from pipeline.io.files import read_whole
 from pipeline.io.jsonartefact import non_finite_key
-from pipeline.model.synthesis.taskspec import TaskSpec, task_spec
+from pipeline.model.synthesis.spec_builder import task_spec
+from pipeline.model.synthesis.taskspec import TaskSpec
 
 __all__ = ["TASK_SPEC_CONTRACT", "read_task_spec"]
 

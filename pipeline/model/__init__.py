@@ -6,8 +6,9 @@ here (the allow-list contract in ``pyproject.toml``). The folders follow the pap
 * the data model: :mod:`~pipeline.model.actions` (actions, hands, observations),
   :mod:`~pipeline.model.occurrences` (repeated actions, numbered),
   :mod:`~pipeline.model.timebase` (nanoseconds, seconds, frames);
-* :mod:`~pipeline.model.apkm`: the Action Pair Keypoint Model, its keypoint
-  differences fitted by the GMMs of :mod:`~pipeline.model.mixture`;
+* :mod:`~pipeline.model.apkm`: the Action Pair Keypoint Model, the keypoint
+  differences of :mod:`~pipeline.model.differences` fitted by the GMMs of
+  :mod:`~pipeline.model.mixture`;
 * :mod:`~pipeline.model.relations`: Allen's algebra, the fuzzy relations of an APKM,
   path consistency;
 * :mod:`~pipeline.model.constraints`: STTCs, subtasks and SSTTCs inferred from the

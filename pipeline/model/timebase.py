@@ -8,9 +8,10 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["FRAME_RATES", "NS_PER_S", "frame_to_ns", "label_resolution"]
+__all__ = ["FRAME_RATES", "NS_DECIMALS", "NS_PER_S", "frame_to_ns", "label_resolution"]
 
 NS_PER_S: Final = 1_000_000_000
+NS_DECIMALS: Final = 9  # decimals of a second in a nanosecond
 
 FRAME_RATES: Final = (
     10,

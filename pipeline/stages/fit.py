@@ -268,7 +268,7 @@ def observation_columns(
     float exactly, their differences within a demonstration do.
 
     Returns:
-        The columns of :func:`~pipeline.model.apkm.keypoint_differences`: ``(n,)`` each,
+        The columns of :func:`~pipeline.model.differences.keypoint_differences`: ``(n,)`` each,
         times in seconds.
     """
     demo, start_ns, end_ns = _times_of(table)

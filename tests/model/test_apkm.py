@@ -15,7 +15,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline.model.apkm import APKM, Mapper, fit_apkm, keypoint_differences
+from pipeline.model.apkm import APKM, Mapper, fit_apkm
+from pipeline.model.differences import keypoint_differences
 from pipeline.model.mixture.batched import fit_mixtures
 from pipeline.model.relations.allen import KEYPOINTS
 

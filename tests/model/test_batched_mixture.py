@@ -11,7 +11,7 @@ import pytest
 from numpy.typing import NDArray
 
 from pipeline.io.keypoints import read_keypoints
-from pipeline.model.apkm import keypoint_differences
+from pipeline.model.differences import keypoint_differences
 from pipeline.model.mixture import Mixture, MixtureConfig, bic, fit_mixture
 from pipeline.model.mixture import kernel as em_kernel
 from pipeline.model.mixture.batched import fit_mixture_batched, fit_mixtures, fit_sweeps

@@ -29,7 +29,8 @@ from pipeline.model.synthesis.executions import (
     execution_network,
     sample_demonstrations,
 )
-from pipeline.model.synthesis.taskspec import TaskSpec, task_spec
+from pipeline.model.synthesis.spec_builder import task_spec
+from pipeline.model.synthesis.taskspec import TaskSpec
 
 POURING = Path(__file__).parents[2] / "sample_logs" / "specs" / "pouring.toml"
 EPS = 0.1  # s: the equality margin of the pipeline's crisp relations

@@ -10,7 +10,8 @@ import pytest
 
 from pipeline.errors import SpecError
 from pipeline.model.synthesis.executions import enumerate_executions, sample_demonstrations
-from pipeline.model.synthesis.taskspec import AnnotationNoise, TaskSpec, task_spec
+from pipeline.model.synthesis.spec_builder import task_spec
+from pipeline.model.synthesis.taskspec import AnnotationNoise, TaskSpec
 from pipeline.model.synthesis.truth import task_truth
 
 NS = 1e9

@@ -34,10 +34,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.defaults import METHODS
-from pipeline.model.apkm import PairModel, keypoint_differences
+from pipeline.model.apkm import PairModel
 from pipeline.model.constraints.baseline import frequencies, relation_counts_of
 from pipeline.model.constraints.inference import DEFAULT_TAU, GreedyAssigner, find_subtasks
 from pipeline.model.constraints.task import Method, PairDegrees, TaskConstraints
+from pipeline.model.differences import keypoint_differences
 from pipeline.model.evaluation.scoring import Score, closure_of, score
 from pipeline.model.evaluation.truth import Truth
 from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig
@@ -84,7 +85,7 @@ def prepare(
     start: NDArray[np.float64],
     end: NDArray[np.float64],
 ) -> Prepared:
-    """Cut observations (arrays as in :func:`~pipeline.model.apkm.keypoint_differences`).
+    """Cut observations (arrays as in :func:`~pipeline.model.differences.keypoint_differences`).
 
     >>> p = prepare(["d", "d", "e"], ["a", "b", "a"], np.zeros(3), np.ones(3))
     >>> p.demos, p.blocks[0][("a", "b")].tolist(), p.blocks[1]

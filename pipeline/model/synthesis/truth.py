@@ -18,9 +18,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.errors import SpecError
-from pipeline.model.apkm import keypoint_differences
 from pipeline.model.constraints.baseline import relation_counts
 from pipeline.model.constraints.subtasks import find_partition, subtask_precedences
+from pipeline.model.differences import keypoint_differences
 from pipeline.model.evaluation.truth import (
     IDENTIFIABLE,
     Ambiguous,

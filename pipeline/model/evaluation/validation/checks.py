@@ -13,10 +13,11 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeline.model.apkm import APKM, mirror_samples
+from pipeline.model.apkm import APKM
 from pipeline.model.constraints.baseline import relation_counts
 from pipeline.model.constraints.inference import select_component
 from pipeline.model.constraints.task import SSTTC, TaskConstraints
+from pipeline.model.differences import mirror_samples
 from pipeline.model.evaluation.truth import normalise
 from pipeline.model.mixture import Mixture
 from pipeline.model.relations.allen import (
