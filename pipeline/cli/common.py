@@ -137,6 +137,9 @@ FitterOption = Annotated[
     typer.Option(help="batched: numpy EM over all sets at once; sklearn: the reference."),
 ]
 KeypointsArgument = Annotated[Path, typer.Argument(help="Keypoint table.", show_default=False)]
+ConstraintsArgument = Annotated[
+    Path, typer.Argument(help="Constraints file (constraints.json).", show_default=False)
+]
 Topic = Annotated[str, typer.Option(help="Annotation topic in ROS and MCAP recordings.")]
 Fps = Annotated[float, typer.Option(help="Frame rate of KIT Bimanual Actions label files.")]
 

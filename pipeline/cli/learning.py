@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from pipeline.cli.common import (
+    ConstraintsArgument,
     Epsilon,
     FitterOption,
     Fps,
@@ -181,9 +182,7 @@ def infer_command(
 @app.command("report")
 @_handle_errors
 def report_command(
-    constraints: Annotated[
-        Path, typer.Argument(help="Constraints file (constraints.json).", show_default=False)
-    ],
+    constraints: ConstraintsArgument,
     output: Annotated[Path, _output("Folder for the report.")],
     truth: Annotated[
         Path | None,
@@ -225,9 +224,7 @@ def report_command(
 @app.command("plan")
 @_handle_errors
 def plan_command(
-    constraints: Annotated[
-        Path, typer.Argument(help="Constraints file (constraints.json).", show_default=False)
-    ],
+    constraints: ConstraintsArgument,
     output: Annotated[Path, _output("Plan file to write (.json).")],
     actions: Annotated[
         str | None,
