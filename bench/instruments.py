@@ -2,9 +2,9 @@
 
 The learner's parts are timed where it calls them: :func:`instrumented` binds the names
 :mod:`pipeline.model.evaluation.learning` calls (``fit_sweeps``, ``allen_degrees_of``, the
-``GreedyAssigner`` it makes per method, ``find_subtasks``) to timed wrappers of the
-same functions for the length of a block, so that the library's own code path runs,
-unchanged, and the bench reads the seconds off. The fit of (a) is timed through
+``GreedyAssigner`` it makes per method) and inference's ``find_subtasks`` to timed
+wrappers of the same functions for the length of a block, so that the library's own
+code path runs, unchanged, and the bench reads the seconds off. The fit of (a) is timed through
 ``fit_apkm``'s ``map`` argument (:class:`TimedMap`), which runs the fitter calls and
 nothing else.
 """
@@ -23,6 +23,7 @@ from typing import ParamSpec, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.model.constraints import inference
 from pipeline.model.constraints.inference import DEFAULT_TAU, GreedyAssigner, find_subtasks
 from pipeline.model.constraints.task import STTC, Dropped, PairDegrees
 from pipeline.model.evaluation import learning
@@ -117,7 +118,8 @@ def plan_of(before: SweepFits | None, after: SweepFits | None) -> str:
     return "warm"
 
 
-def instrumented(watch: Stopwatch, plans: Counter[str]) -> contextlib.AbstractContextManager[None]:
+@contextlib.contextmanager
+def instrumented(watch: Stopwatch, plans: Counter[str]) -> Iterator[None]:
     """Time the calls a :class:`~pipeline.model.evaluation.learning.Learner` makes, for the block.
 
     The labels are ``fit``, ``degrees``, ``assign`` and ``subtasks``; ``plans`` counts
@@ -146,13 +148,17 @@ def instrumented(watch: Stopwatch, plans: Counter[str]) -> contextlib.AbstractCo
             with watch.timing("assign"):
                 return super().assign(degrees, tau)
 
-    return patched(
-        learning,
-        fit_sweeps=fit,
-        allen_degrees_of=watch.wrap("degrees", allen_degrees_of),
-        GreedyAssigner=TimedAssigner,
-        find_subtasks=watch.wrap("subtasks", find_subtasks),
-    )
+    # The learner's subtasks are found where its STTCs are (symbolic_constraints).
+    with (
+        patched(
+            learning,
+            fit_sweeps=fit,
+            allen_degrees_of=watch.wrap("degrees", allen_degrees_of),
+            GreedyAssigner=TimedAssigner,
+        ),
+        patched(inference, find_subtasks=watch.wrap("subtasks", find_subtasks)),
+    ):
+        yield
 
 
 class TimedMap:

@@ -23,7 +23,7 @@ what the paper leaves to its earlier work:
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -61,6 +61,7 @@ from pipeline.model.relations.network import Network
 __all__ = [
     "DEFAULT_TAU",
     "SEPARATING",
+    "Assign",
     "GreedyAssigner",
     "assign_sttcs",
     "find_ssttcs",
@@ -68,6 +69,7 @@ __all__ = [
     "infer_constraints",
     "pair_degrees",
     "select_component",
+    "symbolic_constraints",
 ]
 
 
@@ -304,6 +306,40 @@ def find_ssttcs(
     return tuple(found)
 
 
+Assign = Callable[[Sequence[PairDegrees], float], tuple[tuple[STTC, ...], tuple[Dropped, ...]]]
+"""Chooses the STTCs of a pair's degrees: :func:`assign_sttcs`, or a :class:`GreedyAssigner`'s
+``assign``, which reuses the last call's work."""
+
+
+def symbolic_constraints(  # noqa: PLR0913 - the degrees and the inference's parameters
+    actions: Iterable[str],
+    relations: tuple[PairDegrees, ...],
+    *,
+    epsilon: float,
+    tau: float,
+    method: Method,
+    assign: Assign = assign_sttcs,
+) -> TaskConstraints:
+    """The STTCs, subtasks and precedences of the degrees (steps 2-4), without SSTTCs.
+
+    :func:`infer_constraints` adds the SSTTCs and the durations of its APKM; the learning
+    scenarios, which score only these, call it alone at every step.
+    """
+    sttcs, dropped = assign(relations, tau)
+    partition = find_subtasks(actions, sttcs, relations, tau)
+    return TaskConstraints(
+        actions=tuple(sorted(actions)),
+        relations=relations,
+        sttcs=sttcs,
+        dropped=dropped,
+        subtasks=partition.subtasks,
+        subtask_precedences=partition.precedences,
+        ssttcs=(),
+        parameters={"epsilon": epsilon, "tau": tau, "method": method},
+        merged_subtasks=partition.merged,
+    )
+
+
 def _plain(value: Any) -> Any:  # noqa: ANN401 - parameters are whatever fit recorded
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return dataclasses.asdict(value)
@@ -332,20 +368,13 @@ def infer_constraints(
     """
     _check_fraction("tau", tau)
     relations = pair_degrees(apkm, epsilon, method)
-    sttcs, dropped = assign_sttcs(relations, tau)
-    partition = find_subtasks(apkm.actions, sttcs, relations, tau)
-    parameters: dict[str, Any] = {"epsilon": epsilon, "tau": tau, "method": method}
+    found = symbolic_constraints(apkm.actions, relations, epsilon=epsilon, tau=tau, method=method)
+    parameters = dict(found.parameters)
     for key, value in apkm.parameters.items():
         parameters.setdefault(key, _plain(value))
-    return TaskConstraints(
-        actions=tuple(sorted(apkm.actions)),
-        relations=relations,
-        sttcs=sttcs,
-        dropped=dropped,
-        subtasks=partition.subtasks,
-        subtask_precedences=partition.precedences,
-        ssttcs=find_ssttcs(apkm, sttcs, epsilon),
+    return dataclasses.replace(
+        found,
+        ssttcs=find_ssttcs(apkm, found.sttcs, epsilon),
         durations=dict(sorted(apkm.durations.items())),
         parameters=parameters,
-        merged_subtasks=partition.merged,
     )

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from pipeline.defaults import METHODS
 from pipeline.model.apkm import PairModel
 from pipeline.model.constraints.baseline import frequencies, relation_counts_of
-from pipeline.model.constraints.inference import DEFAULT_TAU, GreedyAssigner, find_subtasks
+from pipeline.model.constraints.inference import DEFAULT_TAU, GreedyAssigner, symbolic_constraints
 from pipeline.model.constraints.task import Method, PairDegrees, TaskConstraints
 from pipeline.model.differences import keypoint_differences
 from pipeline.model.evaluation.scoring import Score, closure_of, score
@@ -299,19 +299,13 @@ class Learner:
     def constraints(self, method: Method) -> TaskConstraints:
         """The STTCs, subtasks and precedences ``method`` infers now (no SSTTCs)."""
         degrees = tuple(PairDegrees(*p, d) for p, d in sorted(self._degrees[method].items()))
-        sttcs, dropped = self._assigners[method].assign(degrees, self.config.tau)
-        partition = find_subtasks(sorted(self.actions), sttcs, degrees, self.config.tau)
-        parameters = {"epsilon": self.config.epsilon, "tau": self.config.tau, "method": method}
-        return TaskConstraints(
-            tuple(sorted(self.actions)),
+        return symbolic_constraints(
+            sorted(self.actions),
             degrees,
-            sttcs,
-            dropped,
-            partition.subtasks,
-            partition.precedences,
-            (),
-            parameters=parameters,
-            merged_subtasks=partition.merged,
+            epsilon=self.config.epsilon,
+            tau=self.config.tau,
+            method=method,
+            assign=self._assigners[method].assign,
         )
 
 
