@@ -29,11 +29,18 @@ from pipeline.model.planning.plan import (
     Plan,
     PlanConfig,
     PlanTarget,
+    TargetKeypoints,
     plan_task,
     ssttcs_within_one_std,
     within_one_std,
 )
-from pipeline.model.relations.allen import RELATIONS, Relation, classify, point_conditions
+from pipeline.model.relations.allen import (
+    RELATIONS,
+    KeypointName,
+    Relation,
+    classify,
+    point_conditions,
+)
 
 EPS = 0.1  # s: the model's equality margin
 MARGIN = 0.01  # s: the planner's default clearance of eps
@@ -81,7 +88,7 @@ def sttc(a1: str, relation: Relation, a2: str) -> STTC:
 
 
 def ssttc(  # noqa: PLR0913, PLR0917 - the fields of an SSTTC that matter here
-    a1: str, relation: Relation, a2: str, keypoints: str, mean: float, std: float
+    a1: str, relation: Relation, a2: str, keypoints: KeypointName, mean: float, std: float
 ) -> SSTTC:
     return SSTTC(a1, a2, relation, keypoints, mean, std, 1.0, 20)
 
@@ -447,7 +454,7 @@ def test_every_order_key_gives_the_same_valid_plan_twice(order: OrderKey) -> Non
 
 
 def test_ssttcs_within_one_std_counts_each_ssttc_within_its_band_edge_included() -> None:
-    def target(keypoints: str, mean: float, std: float, value: float) -> PlanTarget:
+    def target(keypoints: TargetKeypoints, mean: float, std: float, value: float) -> PlanTarget:
         return PlanTarget(HOLD, POUR, "contains", keypoints, mean, std, 1 / std**2, value)
 
     targets = (

@@ -14,7 +14,7 @@ from typing import Any
 from pipeline.defaults import Method
 from pipeline.model.apkm import DurationStats
 from pipeline.model.constraints.subtasks import Merge
-from pipeline.model.relations.allen import Relation
+from pipeline.model.relations.allen import KeypointName, Relation
 
 __all__ = ["SSTTC", "STTC", "Dropped", "Method", "PairDegrees", "TaskConstraints"]
 
@@ -62,7 +62,7 @@ class SSTTC:
     a1: str
     a2: str
     relation: Relation
-    keypoints: str
+    keypoints: KeypointName
     mean: float
     std: float
     weight: float

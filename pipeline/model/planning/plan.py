@@ -47,7 +47,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from itertools import pairwise
-from typing import Any, Final, get_args
+from typing import Any, Final, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -69,6 +69,7 @@ from pipeline.model.planning.stn import (
 )
 from pipeline.model.relations.allen import (
     KEYPOINTS_BY_NAME,
+    KeypointName,
     Relation,
     classify,
     point_conditions,
@@ -84,12 +85,15 @@ __all__ = [
     "PlanConfig",
     "PlanTarget",
     "PlannedAction",
+    "TargetKeypoints",
     "plan_task",
     "ssttcs_within_one_std",
     "within_one_std",
 ]
 
 ORDER_KEYS: Final[tuple[OrderKey, ...]] = get_args(OrderKey)
+TargetKeypoints = KeypointName | Literal["duration"]
+"""What a plan's target measures: an SSTTC's keypoint difference, or a duration."""
 
 _NS_DECIMALS: Final = 9
 PLAN_RESOLUTION: Final = 1e-9  # s: a difference of two times rounded to ns is this far off
@@ -143,7 +147,7 @@ class PlanTarget:
     a1: str
     a2: str
     relation: Relation | None
-    keypoints: str
+    keypoints: TargetKeypoints
     mean: float
     std: float
     weight: float

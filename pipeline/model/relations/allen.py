@@ -24,6 +24,7 @@ __all__ = [
     "KEYPOINTS_BY_NAME",
     "KEYPOINT_NAMES",
     "RELATIONS",
+    "KeypointName",
     "Keypoints",
     "PointRelation",
     "Relation",
@@ -60,14 +61,15 @@ RELATIONS: Final[tuple[Relation, ...]] = get_args(Relation)
 
 Keypoints = Literal["ss", "se", "es", "ee"]
 KEYPOINTS: Final[tuple[Keypoints, ...]] = get_args(Keypoints)
-KEYPOINT_NAMES: Final[dict[Keypoints, str]] = {
+KeypointName = Literal["start-start", "start-end", "end-start", "end-end"]
+KEYPOINT_NAMES: Final[dict[Keypoints, KeypointName]] = {
     "ss": "start-start",
     "se": "start-end",
     "es": "end-start",
     "ee": "end-end",
 }
 """The words for each keypoint difference, as SSTTCs, plans and task specs write them."""
-KEYPOINTS_BY_NAME: Final[dict[str, Keypoints]] = {n: k for k, n in KEYPOINT_NAMES.items()}
+KEYPOINTS_BY_NAME: Final[dict[KeypointName, Keypoints]] = {n: k for k, n in KEYPOINT_NAMES.items()}
 PointRelation = Literal["before", "equals", "after"]
 
 ALL: Final[int] = (1 << len(RELATIONS)) - 1

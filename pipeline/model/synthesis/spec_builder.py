@@ -97,7 +97,7 @@ def _constraint(data: Mapping[str, Any], actions: set[str], where: str) -> Const
     }  # fmt: skip
     for key, dist in constraint.offsets.items():
         if key not in strict:
-            names = [n for n, k in KEYPOINTS_BY_NAME.items() if k in strict] or ["none"]
+            names: list[str] = [n for n, k in KEYPOINTS_BY_NAME.items() if k in strict] or ["none"]
             msg = (
                 f"{where}: constraint {constraint.label!r} has no gap {_offset_name(key)!r}; "
                 f"its gaps are {', '.join(names)}"
