@@ -1,6 +1,7 @@
 # ttm-pipe: `make all` sets up .venv and runs the pipeline on every dataset in
 # sample_logs/; `make test` runs the test suite, `make check` its fast part. Nothing
-# here needs to be installed by hand except Python >= 3.11.
+# here needs to be installed by hand except Python >= 3.11. `make identical` shows that
+# every artefact of `make all` is byte-identical to the committed manifest of them.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -23,7 +24,7 @@ BENCHMARKS := pouring muesli motor_disassembly
 REPEATS := stirring
 
 .PHONY: all venv lock test check lint format sample-logs figures screenshots sweep accuracy noise-ablation \
-	bench evaluate evaluate-noisy validate batch fuzz fuzz-cases clean
+	bench evaluate evaluate-noisy validate batch fuzz fuzz-cases identical manifest clean
 .DELETE_ON_ERROR:
 .SECONDEXPANSION:
 
@@ -133,6 +134,31 @@ batch: build/batch/index.html
 
 build/%/timeline.png: build/%/keypoints.parquet
 	$(TTM) timeline $< -o $@ --count 3 --title "$*: the first 3 demonstrations"
+
+# Byte for byte the same results (a refactor that changes none): `make identical`
+# rebuilds every artefact of `make all` and compares each with its SHA-256 in
+# $(MANIFEST), printing identical, different, missing or new per file and failing
+# unless all are identical (tools/identical.py). make's timestamps know nothing of the
+# code, so both targets rebuild with -B (the venv left alone) and count only the files
+# written after the marker $(SINCE). `make manifest` rewrites the manifest from a fresh
+# build and keeps it only if a second fresh build matches it. Each build: 2 minutes.
+MANIFEST := tests/data/artefacts.sha256
+SINCE    := build/.identical-since
+IDENTICAL = $(BIN)/python tools/identical.py
+
+identical: $(STAMP)
+	mkdir -p build && touch $(SINCE)
+	$(MAKE) -B -o $(STAMP) all
+	$(IDENTICAL) check --manifest $(MANIFEST) --since $(SINCE)
+
+manifest: $(STAMP)
+	mkdir -p build && touch $(SINCE)
+	$(MAKE) -B -o $(STAMP) all
+	$(IDENTICAL) write --manifest build/artefacts.sha256.new --since $(SINCE)
+	touch $(SINCE)
+	$(MAKE) -B -o $(STAMP) all
+	$(IDENTICAL) check --manifest build/artefacts.sha256.new --since $(SINCE)
+	mv build/artefacts.sha256.new $(MANIFEST)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
