@@ -32,7 +32,7 @@ import pandas as pd
 import pyarrow as pa
 
 from pipeline._version import __version__
-from pipeline.defaults import DEFAULT_DEMOS
+from pipeline.defaults import DEFAULT_DEMOS, DEFAULT_IGNORE
 from pipeline.errors import InfeasibleError, InputError, OutputError, UsageError
 from pipeline.io.evaluation import (
     RUN_FILE,
@@ -65,8 +65,7 @@ from pipeline.model.relations.fuzzy import DEFAULT_EPSILON
 from pipeline.stages.checks import Check, learning_checks, raise_first
 from pipeline.stages.evaluation_report import REPORT_FILE, SUMMARY_FILE, evaluation_report
 from pipeline.stages.extract import read_recordings
-from pipeline.stages.fit import (
-    DEFAULT_IGNORE,
+from pipeline.stages.observations import (
     check_fit_limits,
     learning_observations,
     observation_columns,

@@ -48,7 +48,6 @@ from pipeline.plots.gmm import gmm_panel
 from pipeline.plots.graph import constraint_graph_figure
 from pipeline.plots.matrix import relation_matrix_figure
 from pipeline.plots.timeline import timeline_figure
-from pipeline.stages.fit import apply_occurrences, kept_observations, table_repeats
 from pipeline.stages.htmlreport import (
     escape,
     figures_html,
@@ -59,6 +58,7 @@ from pipeline.stages.htmlreport import (
     safe_name,
     table,
 )
+from pipeline.stages.observations import apply_occurrences, kept_observations, table_repeats
 from pipeline.stages.plan import plan_model, plan_timeline
 
 __all__ = ["ReportResult", "report"]

@@ -4,7 +4,7 @@ The demonstrations of a keypoint table are split into folds, by demonstration or
 group (``--group-by``: a regular expression on the demonstration id, e.g. the subject,
 so that no person is on both sides; :func:`~pipeline.model.evaluation.validation.assign_folds`).
 For each fold a model is learned on the other folds with the fit and infer stages' own
-code (:func:`~pipeline.stages.fit.fit_table`,
+code (:func:`~pipeline.stages.fitting.fit_table`,
 :func:`~pipeline.model.constraints.inference.infer_constraints`), then its STTCs and SSTTCs are
 checked on each held-out demonstration (:mod:`pipeline.model.evaluation.validation`). The learning
 curve does the same from shares of each fold's training demonstrations.
@@ -55,17 +55,13 @@ from pipeline.model.mixture import DEFAULT_MIN_STD
 from pipeline.model.relations.fuzzy import DEFAULT_EPSILON
 from pipeline.plots.validation import validation_figure
 from pipeline.stages.checks import Check, learning_checks, raise_first
-from pipeline.stages.fit import (
-    DEFAULT_IGNORE,
-    FITTERS,
-    FitOptions,
-    Fitter,
+from pipeline.stages.fitting import DEFAULT_IGNORE, FITTERS, FitOptions, Fitter, fit_table
+from pipeline.stages.htmlreport import escape, figures_html, flat, page, png_bytes, table
+from pipeline.stages.observations import (
     check_fit_limits,
-    fit_table,
     learning_observations,
     observation_columns,
 )
-from pipeline.stages.htmlreport import escape, figures_html, flat, page, png_bytes, table
 from pipeline.stages.progress import progress_bar
 
 __all__ = [
@@ -264,7 +260,7 @@ def validate_table(
 ) -> Validation:
     """Cross-validate the model of a keypoint table (columns of the keypoint schema).
 
-    Each fold's model is learned by :func:`~pipeline.stages.fit.fit_table` (``jobs`` as
+    Each fold's model is learned by :func:`~pipeline.stages.fitting.fit_table` (``jobs`` as
     there) and :func:`~pipeline.model.constraints.inference.infer_constraints`, at each share of
     :meth:`ValidateOptions.curve`; ``on_fit`` is called after each.
 
