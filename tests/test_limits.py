@@ -31,7 +31,7 @@ from pipeline.limits import (
 from pipeline.model.actions import Observation
 from pipeline.model.apkm import DurationStats
 from pipeline.model.constraints.task import TaskConstraints
-from pipeline.stages import extract as extract_stage
+from pipeline.stages import recordings as recordings_support
 from pipeline.stages.plan import PlanOptions, plan_model
 
 Cli = Callable[..., Result]
@@ -139,7 +139,7 @@ def test_extract_refuses_more_records_than_one_table_takes(
     cli: Cli, tmp_path: Path, demos: list[Observation], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     # 10 million records cost a test too much: the same check, with a limit of 5.
-    monkeypatch.setattr(extract_stage, "MAX_OBSERVATIONS", 5)
+    monkeypatch.setattr(recordings_support, "MAX_OBSERVATIONS", 5)
     labels = tmp_path / "labels.csv"
     write_csv(labels, demos)
     for flags in ((), ("--skip-invalid",)):

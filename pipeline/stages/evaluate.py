@@ -64,7 +64,6 @@ from pipeline.model.mixture import DEFAULT_MIN_STD, MixtureConfig
 from pipeline.model.relations.fuzzy import DEFAULT_EPSILON
 from pipeline.stages.checks import Check, learning_checks, raise_first
 from pipeline.stages.evaluation_report import REPORT_FILE, SUMMARY_FILE, evaluation_report
-from pipeline.stages.extract import read_recordings
 from pipeline.stages.observations import (
     check_fit_limits,
     learning_observations,
@@ -73,6 +72,7 @@ from pipeline.stages.observations import (
 )
 from pipeline.stages.parallel import parallel_map
 from pipeline.stages.progress import progress_bar
+from pipeline.stages.recordings import read_recordings
 
 __all__ = [
     "DEFAULT_DEMOS",
