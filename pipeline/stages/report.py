@@ -2,7 +2,7 @@
 
 ``report.html`` holds everything learned (parameters, STTCs, dropped candidates,
 subtasks, SSTTCs, durations), the metrics against a truth, the plan of all actions
-(:mod:`pipeline.stages.plan`), and pictures embedded as PNG data URIs: the constraint
+(:mod:`pipeline.stages.planning`), and pictures embedded as PNG data URIs: the constraint
 graph (by subtask, each action in the lane of the hand the plan gives it), the relation
 matrix of every STTC, the GMMs of a few action pairs, timelines of the first
 demonstrations and of the plan. The pictures are also written next to it as PNG files (for a
@@ -59,7 +59,7 @@ from pipeline.stages.htmlreport import (
     table,
 )
 from pipeline.stages.observations import apply_occurrences, kept_observations, table_repeats
-from pipeline.stages.plan import plan_model, plan_timeline
+from pipeline.stages.planning import plan_model, plan_timeline
 
 __all__ = ["ReportResult", "report"]
 
