@@ -24,7 +24,12 @@ from pipeline.io.keypoints import write_keypoints
 from pipeline.io.readers import Artefact
 from pipeline.io.records import Rejected, Truncated
 from pipeline.io.rejected import rejected_path, write_rejected
-from pipeline.stages.recordings import Extracted, ExtractOptions, read_recordings
+from pipeline.stages.recordings import (
+    Extracted,
+    ExtractOptions,
+    read_recordings,
+    truncated_among,
+)
 
 __all__ = ["ExtractOptions", "ExtractResult", "Extracted", "extract", "read_recordings"]
 
@@ -43,8 +48,8 @@ class ExtractResult:
 
     @property
     def truncated(self) -> tuple[Truncated, ...]:
-        """The truncated recordings among the rejected, with what was recovered of each."""
-        return tuple(r for r in self.rejected if isinstance(r, Truncated))
+        """The truncated recordings among the rejected (:func:`truncated_among`)."""
+        return truncated_among(self.rejected)
 
 
 def extract(

@@ -11,9 +11,9 @@ in :func:`fit_columns`. :class:`FitOptions` are the fit's parameters and
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import TYPE_CHECKING, Final
+from typing import TYPE_CHECKING, Any, Final
 
 from pipeline.defaults import DEFAULT_IGNORE, Fitter
 from pipeline.errors import InputError
@@ -41,15 +41,20 @@ __all__ = [
     "Fitter",
     "default_fit_jobs",
     "fit_columns",
+    "fit_parameters",
     "fit_table",
 ]
 
 FITTERS: Final[dict[str, BatchFitter]] = {"sklearn": fit_each, "batched": fit_mixtures}
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class FitOptions:
-    """Parameters of the fit stage.
+    """Parameters of the fit stage, keyword-only.
+
+    The options of a stage that fits as part of its work extend these (the validate
+    stage's, :class:`~pipeline.stages.validate.options.ValidateOptions`), so that the
+    fit's parameters and their defaults are declared once, here.
 
     Attributes:
         ignore: Labels left out: an observation is dropped when its verb or its action
@@ -92,6 +97,15 @@ class FitOptions:
                 max_components=self.max_components,
             )
         )
+
+
+def fit_parameters(options: FitOptions) -> dict[str, Any]:
+    """The fit's parameters of ``options``, by name: the fields of :class:`FitOptions`.
+
+    What options that extend :class:`FitOptions` give the fit they run, and what they
+    take from the options of a fit: one list of the fit's parameters, not one for each.
+    """
+    return {f.name: getattr(options, f.name) for f in fields(FitOptions)}
 
 
 def fit_table(  # noqa: PLR0913 - keyword-only execution settings

@@ -9,7 +9,7 @@ from recordings directly (evaluate, batch) and the Python API read them with it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -25,7 +25,7 @@ from pipeline.io.records import Rejected, Segment, Truncated
 from pipeline.limits import MAX_FPS, MAX_OBSERVATIONS
 from pipeline.stages.progress import progress_bar
 
-__all__ = ["ExtractOptions", "Extracted", "read_recordings"]
+__all__ = ["ExtractOptions", "Extracted", "read_recordings", "truncated_among"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,8 +66,13 @@ class Extracted:
 
     @property
     def truncated(self) -> tuple[Truncated, ...]:
-        """The truncated recordings among the rejected, with what was recovered of each."""
-        return tuple(r for r in self.rejected if isinstance(r, Truncated))
+        """The truncated recordings among the rejected (:func:`truncated_among`)."""
+        return truncated_among(self.rejected)
+
+
+def truncated_among(rejected: Iterable[Rejected]) -> tuple[Truncated, ...]:
+    """The truncated recordings among ``rejected``, with what was recovered of each."""
+    return tuple(r for r in rejected if isinstance(r, Truncated))
 
 
 def read_recordings(

@@ -18,6 +18,7 @@ from pipeline.io.jsonartefact import plain
 from pipeline.model.evaluation.validation import DEFAULT_FOLDS
 from pipeline.stages.extract import ExtractOptions
 from pipeline.stages.fit import FitOptions
+from pipeline.stages.fitting import fit_parameters
 from pipeline.stages.infer import InferOptions
 from pipeline.stages.validate import ValidateOptions
 
@@ -63,12 +64,7 @@ class BatchOptions:
             method=infer.method,
             epsilon=infer.epsilon,
             tau=infer.tau,
-            ignore=fit.ignore,
-            min_std=fit.min_std,
-            max_components=fit.max_components,
-            seed=fit.seed,
-            fitter=fit.fitter,
-            occurrences=fit.occurrences,
+            **fit_parameters(fit),
         )
 
     def pattern(self) -> re.Pattern[str]:

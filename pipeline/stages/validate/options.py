@@ -16,17 +16,19 @@ from pipeline.errors import UsageError
 from pipeline.model.constraints.inference import DEFAULT_TAU
 from pipeline.model.constraints.task import Method
 from pipeline.model.evaluation.validation import DEFAULT_FOLDS, DEFAULT_FRACTIONS
-from pipeline.model.mixture import DEFAULT_MIN_STD
 from pipeline.model.relations.fuzzy import DEFAULT_EPSILON
 from pipeline.stages.checks import Check, learning_checks, raise_first
-from pipeline.stages.fitting import DEFAULT_IGNORE, FITTERS, FitOptions, Fitter
+from pipeline.stages.fitting import FITTERS, FitOptions, fit_parameters
 
 __all__ = ["ValidateOptions", "parse_fractions"]
 
 
 @dataclass(frozen=True, slots=True)
-class ValidateOptions:
+class ValidateOptions(FitOptions):
     """Parameters of the validate stage (all recorded in ``validation.json``).
+
+    The fit's parameters are those of :class:`~pipeline.stages.fitting.FitOptions`,
+    keyword-only, after the validation's own.
 
     Attributes:
         folds: Number of folds k.
@@ -49,12 +51,6 @@ class ValidateOptions:
     method: Method = "apkm"
     epsilon: float = DEFAULT_EPSILON
     tau: float = DEFAULT_TAU
-    ignore: tuple[str, ...] = DEFAULT_IGNORE
-    min_std: float = DEFAULT_MIN_STD
-    max_components: int = 10
-    seed: int = 0
-    fitter: Fitter = "batched"
-    occurrences: bool = False
 
     def check(self) -> None:
         """Raise :class:`UsageError` for an option out of range."""
@@ -90,14 +86,12 @@ class ValidateOptions:
         return tuple(sorted({*self.fractions, 1.0}))
 
     def fit_options(self) -> FitOptions:
-        """The options of the fit of each fold."""
-        return FitOptions(
-            ignore=self.ignore,
-            min_std=self.min_std,
-            max_components=self.max_components,
-            seed=self.seed,
-            fitter=self.fitter,
-        )
+        """The options of the fit of each fold: these, but for ``occurrences``.
+
+        The occurrences are numbered once over the whole table, before the folds are
+        fitted (:func:`~pipeline.stages.validate.folds.validate_table`).
+        """
+        return FitOptions(**(fit_parameters(self) | {"occurrences": False}))
 
     def parameters(self) -> dict[str, Any]:
         """The parameters as ``validation.json`` records them."""
