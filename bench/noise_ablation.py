@@ -61,7 +61,7 @@ def ours_point(
     *, cut: bool, frames: bool, apkm: APKM
 ) -> Callable[[PairModel, str], dict[str, float]]:
     """This project's point degrees, with the support cut and the frames on or off."""
-    resolution = float(apkm.parameters.get("resolution", 0.0)) if frames else 0.0
+    resolution = apkm.parameters.resolution if frames else 0.0
 
     def degrees(pair: PairModel, k: str) -> dict[str, float]:
         support = pair.support[k] if cut else None  # type: ignore[index]

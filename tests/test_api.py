@@ -118,9 +118,10 @@ def test_learn_on_a_dataframe_finds_the_task(model: TaskModel) -> None:
     assert model.actions == (*CUP_AND_MILK[:3], "pour milk", "retreat", "wipe table")
     assert model.subtasks == (CUP_AND_MILK, ("wipe table",))
     assert model.constraints.subtask_precedences == ((0, 1),)
-    assert model.constraints.parameters["method"] == "apkm"
-    assert model.constraints.parameters["tau"] == 0.9
-    assert model.constraints.parameters["ignore"] == ["idle", "unknown"]
+    parameters = model.constraints.parameters
+    assert (parameters.method, parameters.tau) == ("apkm", 0.9)
+    assert parameters.fit is not None
+    assert parameters.fit.ignore == ("idle", "unknown")
 
 
 def test_learn_on_a_file_path_gives_what_it_gives_on_the_dataframe(

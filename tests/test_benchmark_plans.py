@@ -28,8 +28,8 @@ from pipeline.model.planning.plan import (
     Plan,
     PlanConfig,
     PlanTarget,
-    plan_task,
 )
+from pipeline.model.planning.synchronise import plan_task
 from pipeline.model.relations.allen import classify, point_conditions
 from pipeline.stages.extract import extract
 
@@ -99,7 +99,7 @@ def value(plan: Plan, t: PlanTarget) -> float:
 
 def band(plan: Plan, t: PlanTarget) -> float:
     """One std, at least the planner's least std."""
-    return max(t.std, float(plan.parameters["min_std"]))
+    return max(t.std, plan.parameters.config.min_std)
 
 
 def excess(plan: Plan) -> float:
@@ -132,7 +132,7 @@ def test_a_plan_of_all_actions_plans_each_once_with_all_sttcs(
 def test_every_sttc_holds_by_the_crisp_classifier(
     model: TaskConstraints, plans: Plans, order: OrderKey
 ) -> None:
-    plan, eps = plans[order], float(model.parameters["epsilon"])
+    plan, eps = plans[order], model.parameters.epsilon
     broken = [
         (c.a1, c.relation, c.a2, found)
         for c in model.sttcs
@@ -212,7 +212,7 @@ class Rows:
 
 def hard_rows(model: TaskConstraints, plan: Plan, rows: Rows) -> None:
     """Each STTC's point conditions, the duration ranges, and the plan's hand orders."""
-    eps, margin = float(model.parameters["epsilon"]), float(plan.parameters["margin"])
+    eps, margin = model.parameters.epsilon, plan.parameters.config.margin
     for c in model.sttcs:
         for keypoints, condition in point_conditions(c.relation).items():
             x, y = rows.of(c.a1, keypoints[0]), rows.of(c.a2, keypoints[1])  # d = t_x - t_y

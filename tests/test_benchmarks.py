@@ -77,7 +77,7 @@ def test_pouring_finds_hold_cup_contains_pour_milk(pouring: TaskModel) -> None:
     found = pouring.relation("hold cup", "pour milk")
     assert found is not None
     assert found[0] == "contains"
-    assert found[1] >= pouring.constraints.parameters["tau"]
+    assert found[1] >= pouring.constraints.parameters.tau
 
 
 @pytest.mark.parametrize(
@@ -150,7 +150,8 @@ def test_stirring_with_occurrences_finds_its_whole_truth(stirring: TaskModel) ->
     result = score(stirring.constraints, truth)
     assert (result.precision, result.recall) == (1.0, 1.0)
     assert result.correct_scenario
-    assert stirring.constraints.parameters["occurrences"] is True
+    assert stirring.constraints.parameters.fit is not None
+    assert stirring.constraints.parameters.fit.occurrences
 
 
 @pytest.mark.parametrize(

@@ -42,7 +42,8 @@ def test_the_truths_own_sttcs_show_no_violation_on_its_demonstrations(
     kept = kept_observations(read_keypoints(keypoints), DEFAULT_IGNORE)
     prepared = prepare(*observation_columns(kept))
     assert len(prepared.demos) == demos
-    epsilon = float(truth.parameters["epsilon"])
+    assert truth.parameters is not None
+    epsilon = truth.parameters.epsilon
 
     def total(sttcs: list[tuple[str, Relation, str]]) -> tuple[Violations, set[object]]:
         checks = [

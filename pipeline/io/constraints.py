@@ -8,9 +8,16 @@ from typing import Any, Final, cast
 
 from pipeline.errors import InputError
 from pipeline.io.apkm import check_seconds, duration_document, read_durations
-from pipeline.io.jsonartefact import plain, read_json_artefact, write_json_artefact
+from pipeline.io.jsonartefact import read_json_artefact, write_json_artefact
 from pipeline.model.constraints.subtasks import SEPARATING, Merge
-from pipeline.model.constraints.task import SSTTC, STTC, Dropped, PairDegrees, TaskConstraints
+from pipeline.model.constraints.task import (
+    SSTTC,
+    STTC,
+    Dropped,
+    InferParameters,
+    PairDegrees,
+    TaskConstraints,
+)
 from pipeline.model.relations.allen import RELATIONS, Relation
 
 __all__ = ["CONSTRAINTS_CONTRACT", "read_constraints", "write_constraints"]
@@ -27,7 +34,7 @@ def constraints_document(model: TaskConstraints, source: dict[str, str]) -> dict
     """Return the JSON document of ``model``."""
     return {
         "schema": _TAG,
-        "parameters": plain(dict(model.parameters)),
+        "parameters": model.parameters.as_dict(),
         "input": source,
         "actions": list(model.actions),
         "relations": [
@@ -149,7 +156,7 @@ def read_constraints(path: Path) -> TaskConstraints:
             for s in doc["ssttcs"]
         ),
         durations=read_durations(doc["durations"], path),
-        parameters=doc["parameters"],
+        parameters=InferParameters.of(doc["parameters"]),
         merged_subtasks=tuple(
             Merge(
                 tuple(tuple(p) for p in m["parts"]),

@@ -15,7 +15,7 @@ from pipeline.io.jsonartefact import read_json_artefact, write_json_artefact
 from pipeline.io.writers import write_mcap_ros2
 from pipeline.model.actions import Observation
 from pipeline.model.constraints.task import STTC
-from pipeline.model.planning.plan import Plan, PlannedAction, PlanTarget
+from pipeline.model.planning.plan import Plan, PlannedAction, PlanParameters, PlanTarget
 from pipeline.model.timebase import NS_PER_S
 
 __all__ = [
@@ -35,7 +35,7 @@ def plan_document(plan: Plan, source: dict[str, str]) -> dict[str, Any]:
     """The JSON form of ``plan``, made from the model in ``source`` (path, sha256)."""
     return {
         "schema": _TAG,
-        "parameters": dict(plan.parameters),
+        "parameters": plan.parameters.as_dict(),
         "input": source,
         "actions": [
             {
@@ -103,7 +103,7 @@ def read_plan(path: Path) -> Plan:
         ),
         orders={"left": tuple(doc["orders"]["left"]), "right": tuple(doc["orders"]["right"])},
         cost=doc["cost"],
-        parameters=doc["parameters"],
+        parameters=PlanParameters.of(doc["parameters"]),
     )
 
 

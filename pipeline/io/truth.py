@@ -7,7 +7,7 @@ from typing import Any
 
 from pipeline.errors import InputError
 from pipeline.io.jsonartefact import read_json_artefact, write_json_artefact
-from pipeline.model.evaluation.truth import Ambiguous, Truth, TruthConstraint
+from pipeline.model.evaluation.truth import Ambiguous, Truth, TruthConstraint, TruthParameters
 
 __all__ = ["TRUTH_CONTRACT", "read_truth", "truth_document", "write_truth"]
 
@@ -40,7 +40,7 @@ def truth_document(truth: Truth, source: dict[str, Any] | None = None) -> dict[s
         ],
         "subtask_precedences": [list(p) for p in truth.subtask_precedences],
         "optional_links": [list(p) for p in truth.optional_links],
-        "parameters": truth.parameters,
+        "parameters": truth.parameters.as_dict() if truth.parameters is not None else {},
         "source": source or {},
     }
 
@@ -80,6 +80,6 @@ def read_truth(path: Path) -> Truth:
         subtasks=subtasks,
         subtask_names=tuple(s["name"] for s in doc["subtasks"]),
         subtask_precedences=tuple((i, j) for i, j in doc["subtask_precedences"]),
-        parameters=doc.get("parameters", {}),
+        parameters=TruthParameters.of(doc.get("parameters", {})),
         optional_links=tuple((a1, a2) for a1, a2 in doc.get("optional_links", [])),
     )

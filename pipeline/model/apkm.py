@@ -18,13 +18,14 @@ its files carries the samples as a mapping that loads them on first use
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from functools import partial
 from typing import Any, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.defaults import Fitter
 from pipeline.model.differences import keypoint_differences
 from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig, fit_each
 from pipeline.model.relations.allen import KEYPOINTS, Keypoints, mirror
@@ -34,6 +35,7 @@ _PAIRS_PER_BATCH = 64  # pairs per fitter call: large enough to batch, small for
 __all__ = [
     "APKM",
     "DurationStats",
+    "FitParameters",
     "KeypointSets",
     "Mapper",
     "MirroredSamples",
@@ -219,6 +221,57 @@ def _negated(m: Mixture) -> Mixture:
 
 
 @dataclass(frozen=True, slots=True)
+class FitParameters:
+    """How an APKM was fitted: what ``apkm.json`` records as its parameters.
+
+    Attributes:
+        mixture: The GMMs' BIC sweep.
+        ignore: Labels left out of the fit (filler labels such as ``idle``).
+        fitter: ``batched`` (ours) or ``sklearn`` (the reference loop).
+        resolution: Frame period (s) every label lies on, 0 for none
+            (:func:`~pipeline.model.timebase.label_resolution`).
+        occurrences: Whether repeated actions were learned as their occurrences.
+    """
+
+    mixture: MixtureConfig = field(default_factory=MixtureConfig)
+    ignore: tuple[str, ...] = ()
+    fitter: Fitter = "batched"
+    resolution: float = 0.0
+    occurrences: bool = False
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain values in the file's order; ``occurrences`` only when set, as files had it."""
+        found: dict[str, Any] = {
+            "mixture": asdict(self.mixture),
+            "ignore": list(self.ignore),
+            "fitter": self.fitter,
+            "resolution": self.resolution,
+        }
+        if self.occurrences:
+            found["occurrences"] = True
+        return found
+
+    @classmethod
+    def of(cls, data: Mapping[str, Any]) -> FitParameters:
+        """The parameters of a file's plain values (its schema checked).
+
+        A key that files of older versions lack takes its default.
+
+        >>> FitParameters.of(FitParameters(ignore=("idle",)).as_dict()).ignore
+        ('idle',)
+        """
+        default = cls()
+        mixture = data.get("mixture")
+        return cls(
+            mixture=MixtureConfig(**mixture) if mixture is not None else default.mixture,
+            ignore=tuple(data.get("ignore", default.ignore)),
+            fitter=data.get("fitter", default.fitter),
+            resolution=float(data.get("resolution", default.resolution)),
+            occurrences=bool(data.get("occurrences", False)),
+        )
+
+
+@dataclass(frozen=True, slots=True)
 class APKM:
     """Every action pair's model, and each action's duration statistics.
 
@@ -228,7 +281,7 @@ class APKM:
     actions: tuple[str, ...]
     pairs: Mapping[tuple[str, str], PairModel]
     durations: Mapping[str, DurationStats]
-    parameters: Mapping[str, Any] = field(default_factory=dict)
+    parameters: FitParameters = field(default_factory=FitParameters)
 
     def pair(self, a1: str, a2: str) -> PairModel | None:
         """The model of (a1, a2) in that order, or ``None`` if they never co-occurred."""
@@ -315,7 +368,7 @@ def fit_apkm(  # noqa: PLR0913 - the four parallel columns of the observations
             start=float(starts[mine].mean()),
             hands=counts,
         )
-    return APKM(tuple(sorted(set(action))), pairs, durations, {"mixture": config})
+    return APKM(tuple(sorted(set(action))), pairs, durations, FitParameters(mixture=config))
 
 
 def pair_count(actions: Iterable[str]) -> int:

@@ -19,11 +19,17 @@ from pipeline.errors import InputError
 from pipeline.io.constraints import read_constraints, write_constraints
 from pipeline.model.apkm import DurationStats
 from pipeline.model.constraints.subtasks import Merge
-from pipeline.model.constraints.task import SSTTC, STTC, PairDegrees, TaskConstraints
+from pipeline.model.constraints.task import (
+    SSTTC,
+    STTC,
+    InferParameters,
+    PairDegrees,
+    TaskConstraints,
+)
 from pipeline.model.relations.allen import RELATIONS, Relation
 
 SOURCE = {"path": "apkm.json", "sha256": "0" * 64}
-PARAMETERS = {"epsilon": 0.1, "tau": 0.5, "method": "apkm"}
+PARAMETERS = InferParameters(0.1, 0.5, "apkm")
 
 
 def model(

@@ -194,10 +194,13 @@ def test_infer_constraints_records_actions_durations_and_parameters() -> None:
     assert model.actions == ("a", "b", "c")
     assert [(p.a1, p.a2) for p in model.relations] == [("a", "b"), ("a", "c"), ("b", "c")]
     assert model.durations["a"] == DurationStats(1, 2.0, 0.0, 2.0, 2.0, start=2.0)
-    assert model.parameters["epsilon"] == 0.2
-    assert model.parameters["tau"] == 0.6
-    assert model.parameters["method"] == "apkm"
-    assert model.parameters["mixture"]["max_components"] == 10
+    assert (model.parameters.epsilon, model.parameters.tau, model.parameters.method) == (
+        0.2,
+        0.6,
+        "apkm",
+    )
+    assert model.parameters.fit is not None
+    assert model.parameters.fit.mixture.max_components == 10
     assert model.subtasks == (("a", "c"), ("b",))
     assert model.subtask_precedences == ((1, 0),)  # b before a and b before c
 
@@ -210,7 +213,7 @@ def test_infer_constraints_rejects_bad_parameters() -> None:
         infer_constraints(apkm, tau=1.5)
     with pytest.raises(ValueError, match="equality margin eps must be >= 0"):
         infer_constraints(apkm, epsilon=-1.0)
-    assert infer_constraints(apkm).parameters["tau"] == DEFAULT_TAU
+    assert infer_constraints(apkm).parameters.tau == DEFAULT_TAU
 
 
 # --- The pure-symbolic baseline --------------------------------------------------------
@@ -227,7 +230,7 @@ def test_symbolic_degrees_are_relative_frequencies_of_crisp_relations() -> None:
     model = infer_constraints(apkm, tau=0.5, method="symbolic")
     assert [(c.a1, c.relation, c.a2) for c in model.sttcs] == [("a", "before", "b")]
     assert model.sttcs[0].degree == pytest.approx(2 / 3)
-    assert model.parameters["method"] == "symbolic"
+    assert model.parameters.method == "symbolic"
 
 
 def test_symbolic_degrees_skip_observation_pairs_that_match_no_relation() -> None:

@@ -22,18 +22,19 @@ from pipeline.errors import InfeasibleError
 from pipeline.model.actions import Hand
 from pipeline.model.apkm import DurationStats
 from pipeline.model.constraints.inference import find_subtasks
-from pipeline.model.constraints.task import SSTTC, STTC, TaskConstraints
+from pipeline.model.constraints.task import SSTTC, STTC, InferParameters, TaskConstraints
 from pipeline.model.planning.plan import (
     ORDER_KEYS,
     OrderKey,
     Plan,
     PlanConfig,
+    PlanParameters,
     PlanTarget,
     TargetKeypoints,
-    plan_task,
     ssttcs_within_one_std,
     within_one_std,
 )
+from pipeline.model.planning.synchronise import plan_task
 from pipeline.model.relations.allen import (
     RELATIONS,
     KeypointName,
@@ -79,7 +80,7 @@ def task_model(
         subtask_precedences=partition.precedences,
         ssttcs=tuple(ssttcs),
         durations=dict(durations),
-        parameters={"epsilon": EPS},
+        parameters=InferParameters(epsilon=EPS),
     )
 
 
@@ -206,8 +207,8 @@ def test_showcase_targets_report_the_hand_computed_values_and_weights() -> None:
     assert [g[:2] for g in got] == [e[:2] for e in expected]
     assert [g[2:] for g in got] == [pytest.approx(e[2:], abs=TIME) for e in expected]
     assert plan.targets[1].deviation == pytest.approx(0.5, abs=TIME)
-    assert plan.parameters["epsilon"] == EPS
-    assert plan.parameters["margin"] == MARGIN
+    assert plan.parameters.epsilon == EPS
+    assert plan.parameters.config.margin == MARGIN
 
 
 def test_a_fixed_motion_primitive_duration_stretches_the_other_action() -> None:
@@ -221,7 +222,7 @@ def test_a_fixed_motion_primitive_duration_stretches_the_other_action() -> None:
     plan = plan_task(model, config=PlanConfig(durations={POUR: (3.2, 3.2)}))
     expected = (0.0, 4.0, 0.4, 3.6)
     assert (*times(plan, HOLD), *times(plan, POUR)) == pytest.approx(expected, abs=TIME)
-    assert plan.parameters["durations"] == {POUR: [3.2, 3.2]}
+    assert plan.parameters.config.durations == {POUR: (3.2, 3.2)}
 
 
 # --- hard constraints -----------------------------------------------------------------
@@ -412,7 +413,7 @@ def test_hands_asked_for_are_obeyed() -> None:
     model = pouring((3.0, 0.3), (2.0, 0.5))  # hold cup left, pour milk right, 20 of 20
     plan = plan_task(model, config=PlanConfig(hands={POUR: "left"}))
     assert (plan.action(HOLD).hand, plan.action(POUR).hand) == ("right", "left")
-    assert plan.parameters["hands"] == {POUR: "left"}
+    assert plan.parameters.config.hands == {POUR: "left"}
     # Actions that need not overlap may share the hand asked for, in order.
     model = task_model(
         {
@@ -470,12 +471,17 @@ def test_ssttcs_within_one_std_counts_each_ssttc_within_its_band_edge_included()
         target("end-start", 1.0, 0.3, 0.0),  # 1 s off a 0.3 s std: off
     )
     plan = Plan(
-        actions=(), sttcs=(), targets=targets, orders={}, cost=0.0, parameters={"min_std": 0.01}
+        actions=(),
+        sttcs=(),
+        targets=targets,
+        orders={},
+        cost=0.0,
+        parameters=PlanParameters(config=PlanConfig(min_std=0.01)),
     )
     assert [within_one_std(plan, t) for t in targets[2:]] == [
         True, True, True, False, True, False, False,
     ]  # fmt: skip
     assert ssttcs_within_one_std(plan) == (4, 7)
     # With a smaller floor, the narrow SSTTC's own std is the band: now off.
-    narrow = Plan((), (), targets, {}, 0.0, {"min_std": 0.001})
+    narrow = Plan((), (), targets, {}, 0.0, PlanParameters(config=PlanConfig(min_std=0.001)))
     assert ssttcs_within_one_std(narrow) == (3, 7)

@@ -294,7 +294,8 @@ def test_the_threshold_decides_which_pairs_are_ambiguous(pouring: TaskSpec) -> N
 
 
 def test_the_truth_records_its_parameters(pouring_truth: Truth) -> None:
-    parameters = dict(pouring_truth.parameters)
+    assert pouring_truth.parameters is not None
+    parameters = pouring_truth.parameters.as_dict()
     assert parameters.pop("noise") == {
         "jitter": 0.015, "fps": 30.0, "boundary": 0.0, "offset": 0.0, "split": 0.0,
         "merge": 0.0, "merge_below": 0.5, "missed": 0.0,
@@ -394,7 +395,7 @@ def test_a_relation_the_noise_hides_is_ambiguous_with_its_share() -> None:
     assert 0.15 < share < 0.45
     # A cut shared by one hand moves once: a meets c is still seen every time.
     assert ("a", "meets", "c", "specified") in as_tuples(noisy)
-    assert noisy.parameters["noise"]["boundary"] == 0.2
+    assert noisy.boundary_noise == 0.2
 
 
 def test_a_subtask_the_noise_cuts_apart_is_required_in_its_parts() -> None:

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.defaults import DEFAULT_TAU, METHODS
+from pipeline.defaults import DEFAULT_TAU
 from pipeline.model.apkm import APKM
 from pipeline.model.constraints.baseline import symbolic_degrees
 from pipeline.model.constraints.subtasks import (
@@ -41,9 +41,11 @@ from pipeline.model.constraints.task import (
     SSTTC,
     STTC,
     Dropped,
+    InferParameters,
     Method,
     PairDegrees,
     TaskConstraints,
+    check_method,
 )
 from pipeline.model.mixture import Mixture
 from pipeline.model.relations.allen import (
@@ -88,12 +90,10 @@ def pair_degrees(
         ValueError: ``method`` is unknown or ``epsilon`` is negative.
     """
     check_epsilon(epsilon)
-    if method not in METHODS:
-        msg = f"unknown inference method {method!r}; expected one of {', '.join(METHODS)}"
-        raise ValueError(msg)
+    check_method(method)
     pairs = sorted(apkm.pairs)
     if method == "apkm":
-        resolution = float(apkm.parameters.get("resolution", 0.0))
+        resolution = apkm.parameters.resolution
         rows = allen_degrees_of([apkm.pairs[p] for p in pairs], epsilon, resolution)
         return tuple(
             PairDegrees(a1, a2, dict(zip(RELATIONS, row.tolist(), strict=True)))
@@ -311,13 +311,10 @@ Assign = Callable[[Sequence[PairDegrees], float], tuple[tuple[STTC, ...], tuple[
 ``assign``, which reuses the last call's work."""
 
 
-def symbolic_constraints(  # noqa: PLR0913 - the degrees and the inference's parameters
+def symbolic_constraints(
     actions: Iterable[str],
     relations: tuple[PairDegrees, ...],
-    *,
-    epsilon: float,
-    tau: float,
-    method: Method,
+    parameters: InferParameters,
     assign: Assign = assign_sttcs,
 ) -> TaskConstraints:
     """The STTCs, subtasks and precedences of the degrees (steps 2-4), without SSTTCs.
@@ -325,8 +322,8 @@ def symbolic_constraints(  # noqa: PLR0913 - the degrees and the inference's par
     :func:`infer_constraints` adds the SSTTCs and the durations of its APKM; the learning
     scenarios, which score only these, call it alone at every step.
     """
-    sttcs, dropped = assign(relations, tau)
-    partition = find_subtasks(actions, sttcs, relations, tau)
+    sttcs, dropped = assign(relations, parameters.tau)
+    partition = find_subtasks(actions, sttcs, relations, parameters.tau)
     return TaskConstraints(
         actions=tuple(sorted(actions)),
         relations=relations,
@@ -335,15 +332,9 @@ def symbolic_constraints(  # noqa: PLR0913 - the degrees and the inference's par
         subtasks=partition.subtasks,
         subtask_precedences=partition.precedences,
         ssttcs=(),
-        parameters={"epsilon": epsilon, "tau": tau, "method": method},
+        parameters=parameters,
         merged_subtasks=partition.merged,
     )
-
-
-def _plain(value: Any) -> Any:  # noqa: ANN401 - parameters are whatever fit recorded
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return dataclasses.asdict(value)
-    return value
 
 
 def infer_constraints(
@@ -366,15 +357,11 @@ def infer_constraints(
     Raises:
         ValueError: ``epsilon`` < 0, ``tau`` outside [0, 1], or an unknown method.
     """
-    _check_fraction("tau", tau)
+    parameters = InferParameters(epsilon, tau, method, fit=apkm.parameters)
     relations = pair_degrees(apkm, epsilon, method)
-    found = symbolic_constraints(apkm.actions, relations, epsilon=epsilon, tau=tau, method=method)
-    parameters = dict(found.parameters)
-    for key, value in apkm.parameters.items():
-        parameters.setdefault(key, _plain(value))
+    found = symbolic_constraints(apkm.actions, relations, parameters)
     return dataclasses.replace(
         found,
         ssttcs=find_ssttcs(apkm, found.sttcs, epsilon),
         durations=dict(sorted(apkm.durations.items())),
-        parameters=parameters,
     )

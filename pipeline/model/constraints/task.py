@@ -11,12 +11,79 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from pipeline.defaults import Method
-from pipeline.model.apkm import DurationStats
+from pipeline.defaults import DEFAULT_EPSILON, DEFAULT_TAU, METHODS, Method
+from pipeline.model.apkm import DurationStats, FitParameters
 from pipeline.model.constraints.subtasks import Merge
 from pipeline.model.relations.allen import KeypointName, Relation
+from pipeline.model.relations.fuzzy import check_epsilon
 
-__all__ = ["SSTTC", "STTC", "Dropped", "Method", "PairDegrees", "TaskConstraints"]
+__all__ = [
+    "SSTTC",
+    "STTC",
+    "Dropped",
+    "InferParameters",
+    "Method",
+    "PairDegrees",
+    "TaskConstraints",
+    "check_method",
+]
+
+
+def check_method(method: str) -> None:
+    """Raise ValueError unless ``method`` is one of :data:`~pipeline.defaults.METHODS`."""
+    if method not in METHODS:
+        msg = f"unknown inference method {method!r}; expected one of {', '.join(METHODS)}"
+        raise ValueError(msg)
+
+
+@dataclass(frozen=True, slots=True)
+class InferParameters:
+    """How constraints were inferred, and from an APKM fitted how.
+
+    Checked when made, so that every step after may rely on them; the messages name
+    the parameters as the Python API does (the CLI says which flag).
+
+    Attributes:
+        epsilon: Equality margin (s), >= 0.
+        tau: Least degree of a candidate STTC, in [0, 1].
+        method: ``apkm`` (fuzzy degrees) or ``symbolic`` (the crisp baseline).
+        fit: The APKM's own parameters; ``None`` for constraints inferred from degrees
+            alone (the learning scenarios).
+
+    >>> InferParameters(tau=1.5)
+    Traceback (most recent call last):
+    ...
+    ValueError: tau must be in [0, 1], got 1.5
+    """
+
+    epsilon: float = DEFAULT_EPSILON
+    tau: float = DEFAULT_TAU
+    method: Method = "apkm"
+    fit: FitParameters | None = None
+
+    def __post_init__(self) -> None:
+        """Reject what no inference could use (tau first, as inference always checked)."""
+        if not 0.0 <= self.tau <= 1.0:  # also rejects NaN
+            msg = f"tau must be in [0, 1], got {self.tau}"
+            raise ValueError(msg)
+        check_epsilon(self.epsilon)
+        check_method(self.method)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain values as ``constraints.json`` writes them: these, then the fit's."""
+        fit = self.fit.as_dict() if self.fit is not None else {}
+        return {"epsilon": self.epsilon, "tau": self.tau, "method": self.method, **fit}
+
+    @classmethod
+    def of(cls, data: Mapping[str, Any]) -> InferParameters:
+        """The parameters of a file's plain values (its schema checked).
+
+        >>> InferParameters.of({"epsilon": 0.1, "tau": 0.9, "method": "symbolic"}).fit is None
+        True
+        """
+        rest = {k: v for k, v in data.items() if k not in ("epsilon", "tau", "method")}
+        fit = FitParameters.of(rest) if rest else None
+        return cls(float(data["epsilon"]), float(data["tau"]), data["method"], fit)
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,7 +150,7 @@ class TaskConstraints:
         subtask_precedences: (i, j): subtask i before subtask j.
         ssttcs: Subsymbolic constraints of the STTCs.
         durations: action -> its duration statistics (s), mean start and hand counts.
-        parameters: epsilon, tau, method, and the APKM's parameters.
+        parameters: How they were inferred, and the APKM's parameters.
         merged_subtasks: Subtasks made of parts the precedences ordered both ways.
     """
 
@@ -95,5 +162,5 @@ class TaskConstraints:
     subtask_precedences: tuple[tuple[int, int], ...]
     ssttcs: tuple[SSTTC, ...]
     durations: Mapping[str, DurationStats] = field(default_factory=dict)
-    parameters: Mapping[str, Any] = field(default_factory=dict)
+    parameters: InferParameters = field(default_factory=InferParameters)
     merged_subtasks: tuple[Merge, ...] = ()

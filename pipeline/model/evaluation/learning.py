@@ -37,7 +37,7 @@ from pipeline.defaults import METHODS
 from pipeline.model.apkm import PairModel
 from pipeline.model.constraints.baseline import frequencies, relation_counts_of
 from pipeline.model.constraints.inference import DEFAULT_TAU, GreedyAssigner, symbolic_constraints
-from pipeline.model.constraints.task import Method, PairDegrees, TaskConstraints
+from pipeline.model.constraints.task import InferParameters, Method, PairDegrees, TaskConstraints
 from pipeline.model.differences import keypoint_differences
 from pipeline.model.evaluation.scoring import Score, closure_of, score
 from pipeline.model.evaluation.truth import Truth
@@ -299,13 +299,9 @@ class Learner:
     def constraints(self, method: Method) -> TaskConstraints:
         """The STTCs, subtasks and precedences ``method`` infers now (no SSTTCs)."""
         degrees = tuple(PairDegrees(*p, d) for p, d in sorted(self._degrees[method].items()))
+        parameters = InferParameters(self.config.epsilon, self.config.tau, method)
         return symbolic_constraints(
-            sorted(self.actions),
-            degrees,
-            epsilon=self.config.epsilon,
-            tau=self.config.tau,
-            method=method,
-            assign=self._assigners[method].assign,
+            sorted(self.actions), degrees, parameters, self._assigners[method].assign
         )
 
 

@@ -24,6 +24,7 @@ Pairs are reported with ``a1 < a2`` (by id), the relation read from a1 to a2.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Final, Literal
 
@@ -35,6 +36,7 @@ __all__ = [
     "AmbiguousKind",
     "Truth",
     "TruthConstraint",
+    "TruthParameters",
     "normalise",
 ]
 
@@ -72,6 +74,56 @@ class Ambiguous:
 
 
 @dataclass(frozen=True, slots=True)
+class TruthParameters:
+    """How a truth was computed (see the module docstring).
+
+    Attributes:
+        epsilon: Equality margin (s) the relations were classified with.
+        threshold: Least share of the sampled observation pairs that makes a pair's
+            commonest relation ``common``, and two subtasks' link optional.
+        identifiable: Least share a true relation must hold in to be required.
+        samples: How many noisy demonstrations were sampled.
+        noise: The spec's label noise: jitter, frame rate and annotation noise (s, or a
+            probability), by the names of the spec's ``noise`` table.
+    """
+
+    epsilon: float = 0.1
+    threshold: float = 0.8
+    identifiable: float = IDENTIFIABLE
+    samples: int = 0
+    noise: Mapping[str, float] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain values as ``truth.json`` writes them."""
+        return {
+            "epsilon": self.epsilon,
+            "threshold": self.threshold,
+            "identifiable": self.identifiable,
+            "samples": self.samples,
+            "noise": dict(self.noise),
+        }
+
+    @classmethod
+    def of(cls, data: Mapping[str, Any]) -> TruthParameters | None:
+        """The parameters of a file's plain values (its schema checked); ``None`` for a
+        file without any (older versions wrote none), a default for a key it lacks.
+
+        >>> TruthParameters.of({"noise": {"boundary": 0.1}}).noise
+        {'boundary': 0.1}
+        """
+        if not data:
+            return None
+        default = cls()
+        return cls(
+            float(data.get("epsilon", default.epsilon)),
+            float(data.get("threshold", default.threshold)),
+            float(data.get("identifiable", default.identifiable)),
+            int(data.get("samples", default.samples)),
+            {k: float(v) for k, v in data.get("noise", {}).items()},
+        )
+
+
+@dataclass(frozen=True, slots=True)
 class Truth:
     """The ground truth of a task (see the module docstring)."""
 
@@ -82,24 +134,26 @@ class Truth:
     subtasks: tuple[tuple[str, ...], ...]
     subtask_names: tuple[str, ...]
     subtask_precedences: tuple[tuple[int, int], ...]
-    parameters: dict[str, Any] = field(default_factory=dict)
+    parameters: TruthParameters | None = None
     optional_links: tuple[tuple[str, str], ...] = ()
 
     @property
     def boundary_noise(self) -> float:
         """The std (s) of the labels' boundary noise the truth was made for (0: none).
 
-        >>> Truth("t", (), (), (), (), (), (), {"noise": {"boundary": 0.1}}).boundary_noise
+        >>> noisy = TruthParameters(noise={"boundary": 0.1})
+        >>> Truth("t", (), (), (), (), (), (), noisy).boundary_noise
         0.1
         """
-        # The truth's schema holds it to a number; truths of older versions have none.
-        return float(self.parameters.get("noise", {}).get("boundary", 0.0))
+        # Truths of older versions record no noise.
+        return self.parameters.noise.get("boundary", 0.0) if self.parameters else 0.0
 
     @property
     def label(self) -> str:
         """The task, with its boundary noise when it has some: how reports name it.
 
-        >>> Truth("t", (), (), (), (), (), (), {"noise": {"boundary": 0.1}}).label
+        >>> noisy = TruthParameters(noise={"boundary": 0.1})
+        >>> Truth("t", (), (), (), (), (), (), noisy).label
         't, boundary noise 0.1 s'
         """
         sigma = self.boundary_noise

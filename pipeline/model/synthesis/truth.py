@@ -26,6 +26,7 @@ from pipeline.model.evaluation.truth import (
     Ambiguous,
     Truth,
     TruthConstraint,
+    TruthParameters,
     normalise,
 )
 from pipeline.model.occurrences import occurrence_ids
@@ -283,11 +284,11 @@ def task_truth(  # noqa: PLR0913 - the three thresholds, by keyword
         subtask_names=names,
         subtask_precedences=precedences,
         optional_links=optional,
-        parameters={
-            "epsilon": epsilon,
-            "threshold": threshold,
-            "identifiable": identifiable,
-            "samples": len(sample),
-            "noise": {"jitter": spec.jitter, "fps": spec.fps, **spec.annotation.as_dict()},
-        },
+        parameters=TruthParameters(
+            epsilon,
+            threshold,
+            identifiable,
+            len(sample),
+            {"jitter": spec.jitter, "fps": spec.fps, **spec.annotation.as_dict()},
+        ),
     )

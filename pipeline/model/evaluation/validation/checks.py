@@ -244,9 +244,9 @@ def check_model(
 ) -> tuple[list[RelationCheck], list[GaussianCheck]]:
     """Check a learned model's STTCs and SSTTCs on one held-out demonstration.
 
-    The margin is the model's own (``model.parameters["epsilon"]``).
+    The margin is the model's own (``model.parameters.epsilon``).
     """
-    epsilon = float(model.parameters["epsilon"])
+    epsilon = model.parameters.epsilon
     sttcs = [(c.a1, c.relation, c.a2) for c in model.sttcs]
     return (
         check_relations(sttcs, block, epsilon, demo),
