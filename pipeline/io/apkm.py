@@ -29,12 +29,13 @@ from pipeline.io.contracts import load_json_contract
 from pipeline.io.digest import sha256_of
 from pipeline.io.files import read_whole
 from pipeline.io.inputs import InputRef
-from pipeline.io.jsonartefact import json_artefact_text, plain, read_json_artefact
+from pipeline.io.jsonartefact import json_artefact_text, read_json_artefact
 from pipeline.io.tables import read_tagged_table
 from pipeline.limits import MAX_MODEL_SECONDS, MAX_SAMPLES_FILE_BYTES
 from pipeline.model.apkm import (
     APKM,
     DurationStats,
+    FitParameters,
     KeypointSets,
     PairModel,
     Support,
@@ -263,7 +264,7 @@ def write_apkm(apkm: APKM, path: Path, source: InputRef) -> None:
             raise OutputError(sidecar, err.strerror or str(err)) from err
         doc = {
             "schema": _TAG,
-            "parameters": plain(dict(apkm.parameters)),
+            "parameters": apkm.parameters.as_dict(),
             "input": source,
             "samples": {"path": sidecar.name, "sha256": sha256_of(table_tmp)},
             "actions": list(apkm.actions),
@@ -499,4 +500,4 @@ def read_apkm(path: Path) -> tuple[APKM, InputRef]:
         pairs[(a1, a2)] = PairModel(a1, a2, samples, mixtures, int(item["n"]), support)
     file.pairs = tuple(listed)
     durations = read_durations(doc["durations"], path)
-    return APKM(actions, pairs, durations, doc["parameters"]), doc["input"]
+    return APKM(actions, pairs, durations, FitParameters.of(doc["parameters"])), doc["input"]

@@ -255,7 +255,8 @@ class FitParameters:
     def of(cls, data: Mapping[str, Any]) -> FitParameters:
         """The parameters of a file's plain values (its schema checked).
 
-        A key that files of older versions lack takes its default.
+        A key that files of older versions lack takes its default; a key this version
+        does not know (the schema lets other versions add some) is not read.
 
         >>> FitParameters.of(FitParameters(ignore=("idle",)).as_dict()).ignore
         ('idle',)

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any, Final
 from pipeline.defaults import DEFAULT_IGNORE, Fitter
 from pipeline.errors import InputError
 from pipeline.io.observations import Observations
-from pipeline.model.apkm import APKM, Mapper, fit_apkm
+from pipeline.model.apkm import APKM, FitParameters, Mapper, fit_apkm
 from pipeline.model.mixture import DEFAULT_MIN_STD, BatchFitter, MixtureConfig, fit_each
 from pipeline.model.mixture.batched import fit_mixtures
 from pipeline.stages.checks import learning_checks, raise_first
@@ -189,12 +189,11 @@ def fit_columns(
         map=mapper,
         hand=kept.hand.strings(),
     )
-    parameters = {
-        "mixture": options.mixture_config(),
-        "ignore": list(options.ignore),
-        "fitter": options.fitter,
-        "resolution": column_resolution(kept.demo, kept.start_ns, kept.end_ns),
-    }
-    if options.occurrences:  # absent otherwise, as in files written before the option
-        parameters["occurrences"] = True
+    parameters = FitParameters(
+        mixture=options.mixture_config(),
+        ignore=tuple(options.ignore),
+        fitter=options.fitter,
+        resolution=column_resolution(kept.demo, kept.start_ns, kept.end_ns),
+        occurrences=options.occurrences,
+    )
     return APKM(apkm.actions, apkm.pairs, apkm.durations, parameters)

@@ -27,8 +27,8 @@ from pipeline.model.planning.plan import (
     OrderKey,
     Plan,
     PlanConfig,
-    plan_task,
 )
+from pipeline.model.planning.synchronise import plan_task
 from pipeline.plots.timeline import timeline_figure
 
 __all__ = ["PlanOptions", "plan_model", "plan_timeline", "unknown_actions"]

@@ -23,7 +23,7 @@ from pipeline.io.constraints import read_constraints, write_constraints
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.plan import read_plan
 from pipeline.model.apkm import DurationStats
-from pipeline.model.constraints.task import SSTTC, STTC, TaskConstraints
+from pipeline.model.constraints.task import SSTTC, STTC, InferParameters, TaskConstraints
 from pipeline.model.planning.plan import ssttcs_within_one_std
 from pipeline.model.relations.allen import converse
 from pipeline.model.timebase import NS_PER_S
@@ -227,7 +227,7 @@ def test_the_plan_line_and_the_report_count_the_ssttcs_within_one_std_alike(
             hold: DurationStats(20, 4.5, 0.3, 3.0, 5.0, start=1.0, hands={"left": 20}),
             pour: DurationStats(20, 2.5, 0.4, 1.5, 3.5, start=1.5, hands={"right": 20}),
         },
-        parameters={"epsilon": 0.1, "tau": 0.9, "method": "apkm"},
+        parameters=InferParameters(0.1, 0.9, "apkm"),
     )
     constraints = tmp_path / "constraints.json"
     write_constraints(model, constraints, {"path": "apkm.json", "sha256": "0" * 64})

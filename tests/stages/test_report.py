@@ -31,8 +31,15 @@ from pipeline.io.digest import sha256_of
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import write_truth
 from pipeline.io.writers import write_csv
-from pipeline.model.apkm import APKM, fit_apkm
-from pipeline.model.constraints.task import SSTTC, STTC, Dropped, PairDegrees, TaskConstraints
+from pipeline.model.apkm import APKM, FitParameters, fit_apkm
+from pipeline.model.constraints.task import (
+    SSTTC,
+    STTC,
+    Dropped,
+    InferParameters,
+    PairDegrees,
+    TaskConstraints,
+)
 from pipeline.model.evaluation.truth import Ambiguous, Truth, TruthConstraint
 from pipeline.model.relations.allen import Relation
 from pipeline.model.relations.fuzzy import allen_degrees
@@ -99,7 +106,7 @@ def constraints_of(apkm: APKM) -> TaskConstraints:
             SSTTC("hold cup", "pour milk", "contains", "end-end", 0.5, 0.04, 1.0, 3),
         ),
         durations=dict(apkm.durations),
-        parameters={"epsilon": 0.1, "tau": 0.5, "method": "apkm"},
+        parameters=InferParameters(0.1, 0.5, "apkm"),
     )
 
 
@@ -347,12 +354,14 @@ def test_text_is_escaped_for_html(tmp_path: Path) -> None:
         subtasks=(("<b>",), ("a&b",)),
         subtask_precedences=((1, 0),),
         ssttcs=(),
-        parameters={"epsilon": 0.1, "tau": 0.5, "method": "apkm", "note": "<script>"},
+        # A label the fit ignored is text of the user's in the parameters table.
+        parameters=InferParameters(0.1, 0.5, "apkm", FitParameters(ignore=("<script>",))),
     )
     constraints = write_model(tmp_path / "constraints.json", model, "missing.json")
     page = report(constraints, tmp_path / "out").html.read_text(encoding="utf-8")
     assert "<b>" not in page
     assert "<script>" not in page
+    assert "&lt;script&gt;" in page
     assert row("&lt;b&gt;", "after", "a&amp;b", "0.800") in page.replace(' class="num"', "")
 
 

@@ -105,8 +105,10 @@ class TruthParameters:
 
     @classmethod
     def of(cls, data: Mapping[str, Any]) -> TruthParameters | None:
-        """The parameters of a file's plain values (its schema checked); ``None`` for a
-        file without any (older versions wrote none), a default for a key it lacks.
+        """The parameters of a file's plain values (its schema checked).
+
+        ``None`` for a file without any (older versions wrote none); a key it lacks
+        takes its default.
 
         >>> TruthParameters.of({"noise": {"boundary": 0.1}}).noise
         {'boundary': 0.1}

@@ -78,9 +78,9 @@ def load_inputs(path: Path) -> Inputs:
     except InputError as err:
         found.notes.append(f"the keypoint table cannot be read ({err}); no timelines")
         return found
-    if found.apkm.parameters.get("occurrences"):
+    if found.apkm.parameters.occurrences:
         # The timelines name the occurrences the model learned, as the fit numbered them.
-        ignore = found.apkm.parameters.get("ignore", [])
+        ignore = found.apkm.parameters.ignore
         numbered = {r.action for r in table_repeats(kept_observations(keypoints, ignore))}
         keypoints = apply_occurrences(keypoints, keypoints_path, numbered)
     found.keypoints = keypoints

@@ -59,7 +59,7 @@ def draw_pictures(  # noqa: PLR0913, PLR0917 - the inputs the pictures are drawn
         ),
     ]
     names = {"graph.png", "matrix.png", "timeline.png"}
-    eps = float(model.parameters.get("epsilon", 0.1))
+    eps = model.parameters.epsilon
     for a1, a2 in chosen:
         pair = apkm.pair(a1, a2) if apkm is not None else None
         if pair is None:
@@ -70,7 +70,7 @@ def draw_pictures(  # noqa: PLR0913, PLR0917 - the inputs the pictures are drawn
             name = f"gmm_{safe_name(a1)}__{safe_name(a2)}_{k}.png"
         names.add(name)
         caption = f"The GMMs of ({a1}, {a2}), equality margin {eps:g} s"
-        resolution = float(apkm.parameters.get("resolution", 0.0)) if apkm is not None else 0.0
+        resolution = apkm.parameters.resolution if apkm is not None else 0.0
         pictures.append((name, caption, png_bytes(gmm_panel(pair, eps, resolution))))
     if keypoints is not None and demos > 0:
         shown = sorted(keypoints["demo_id"].unique())[:demos]

@@ -152,7 +152,7 @@ def _plan_html(plan: Plan | str) -> str:
     return (
         "<h2>Plan</h2>"
         f"<p>All {len(plan.actions)} actions on their hands in {plan.makespan:.2f} s "
-        f"(<code>ttm-pipe plan</code>, order {escape(plan.parameters['order'])}): "
+        f"(<code>ttm-pipe plan</code>, order {escape(plan.parameters.config.order)}): "
         f"{len(plan.sttcs)} STTCs held; {within} of {ssttcs} SSTTC means met within "
         "one std. The picture is plan.png.</p>"
         + table(("action", "hand", "start", "end", "duration", "mean duration"), rows)
@@ -183,7 +183,7 @@ def page_html(  # noqa: PLR0913 - the report's parts
             table(("input", "path", "sha256"), inputs),
             f"<ul>{notes_html}</ul>" if notes else "",
             "<h2>Parameters</h2>",
-            table(("parameter", "value"), flat(model.parameters)),
+            table(("parameter", "value"), flat(model.parameters.as_dict())),
             _metrics_html(*scored) if scored is not None else "",
             _sttcs_html(model, scored),
             _structure_html(model),
