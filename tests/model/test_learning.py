@@ -150,7 +150,9 @@ def test_a_scenario_scores_every_step_for_both_methods(prepared: Prepared) -> No
 def test_learning_config_rejects_what_no_step_could_use() -> None:
     with pytest.raises(ValueError, match="tau"):
         LearningConfig(tau=1.5)
-    with pytest.raises(ValueError, match="methods"):
+    with pytest.raises(ValueError, match="method"):
+        LearningConfig(methods=())
+    with pytest.raises(ValueError, match="method"):
         LearningConfig(methods=("bayes",))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="eps"):
         LearningConfig(epsilon=-1.0)

@@ -37,7 +37,13 @@ from pipeline.defaults import METHODS
 from pipeline.model.apkm import PairModel
 from pipeline.model.constraints.baseline import frequencies, relation_counts_of
 from pipeline.model.constraints.inference import DEFAULT_TAU, GreedyAssigner, symbolic_constraints
-from pipeline.model.constraints.task import InferParameters, Method, PairDegrees, TaskConstraints
+from pipeline.model.constraints.task import (
+    InferParameters,
+    Method,
+    PairDegrees,
+    TaskConstraints,
+    check_method,
+)
 from pipeline.model.differences import keypoint_differences
 from pipeline.model.evaluation.scoring import Score, closure_of, score
 from pipeline.model.evaluation.truth import Truth
@@ -45,7 +51,7 @@ from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig
 from pipeline.model.mixture import kernel as em_kernel
 from pipeline.model.mixture.batched import SweepFits, fit_sweeps
 from pipeline.model.relations.allen import KEYPOINTS, RELATIONS, Keypoints, Relation
-from pipeline.model.relations.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
+from pipeline.model.relations.fuzzy import DEFAULT_EPSILON, allen_degrees_of
 
 __all__ = [
     "METHODS",
@@ -148,14 +154,12 @@ class LearningConfig:
 
     def __post_init__(self) -> None:
         """Reject parameters no step could use."""
-        check_epsilon(self.epsilon)
-        if not 0.0 <= self.tau <= 1.0:
-            msg = f"tau must be in [0, 1], got {self.tau}"
+        InferParameters(self.epsilon, self.tau)  # checks both, as inference does
+        if not self.methods:
+            msg = f"methods must be some of {', '.join(METHODS)}, got none"
             raise ValueError(msg)
-        unknown = [m for m in self.methods if m not in METHODS]
-        if unknown or not self.methods:
-            msg = f"methods must be some of {', '.join(METHODS)}, got {self.methods}"
-            raise ValueError(msg)
+        for method in self.methods:
+            check_method(method)
 
 
 @dataclass(frozen=True, slots=True)
