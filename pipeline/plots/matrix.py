@@ -24,15 +24,8 @@ from matplotlib.textpath import TextPath
 
 from pipeline.model.constraints.task import TaskConstraints
 from pipeline.model.relations.allen import RELATIONS, Relation, converse
-from pipeline.plots.graph import (
-    LABEL_PT,
-    RELATION_COLOURS,
-    palette,
-    stack_order,
-    start_key,
-    subtasks_of,
-    text_width,
-)
+from pipeline.plots.graph.order import stack_order, start_key, subtasks_of
+from pipeline.plots.graph.style import LABEL_PT, RELATION_COLOURS, palette, text_width
 
 __all__ = ["SYMBOLS", "matrix_order", "relation_matrix_figure"]
 
