@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 __all__ = ["sweep_figure"]
 
 _STYLE = {"apkm": "-", "symbolic": "--"}
+_COLOUR = {"precision": "tab:blue", "recall": "tab:orange"}  # each drawn in this order
 _COLUMNS = 5
 
 
@@ -35,20 +36,14 @@ def sweep_figure(table: pd.DataFrame, parameter: str, epsilon: float) -> Figure:
         for method, unsorted in rows.groupby("method", sort=True):
             style = _STYLE.get(str(method), ":")
             group = unsorted.sort_values(parameter)
-            ax.plot(
-                group[parameter],
-                group["precision"],
-                style,
-                color="tab:blue",
-                label=f"precision ({method})",
-            )
-            ax.plot(
-                group[parameter],
-                group["recall"],
-                style,
-                color="tab:orange",
-                label=f"recall ({method})",
-            )
+            for metric, colour in _COLOUR.items():
+                ax.plot(
+                    group[parameter],
+                    group[metric],
+                    style,
+                    color=colour,
+                    label=f"{metric} ({method})",
+                )
             right = group[
                 group["subtasks_correct"].astype(bool) & group["precedences_correct"].astype(bool)
             ]
