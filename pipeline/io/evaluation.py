@@ -18,7 +18,6 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Mapping, Sequence
-from functools import cache
 from pathlib import Path
 from typing import Any, Final
 
@@ -29,6 +28,7 @@ from pipeline.errors import InputError
 from pipeline.io.atomic import atomic_output
 from pipeline.io.contracts import load_json_contract
 from pipeline.io.jsonartefact import read_json_artefact, write_json_artefact
+from pipeline.io.table_contracts import table_schema, table_tag
 from pipeline.io.tables import read_tagged_table
 
 __all__ = [
@@ -53,32 +53,11 @@ RUN_FILE: Final = "evaluation.json"
 TABLE_FILE: Final = "evaluation.parquet"
 """Name of the whole score table in an evaluation's folder (written last)."""
 _RUN_TAG: Final = "evaluation/1"
-_ARROW_TYPES: Final = {
-    "string": pa.string(),
-    "int32": pa.int32(),
-    "float64": pa.float64(),
-    "bool": pa.bool_(),
-}
 
 
-@cache
-def _contract() -> dict[str, Any]:
-    return load_json_contract(TABLE_CONTRACT)
-
-
-def _table_tag() -> str:
-    return f"{_contract()['name']}/{_contract()['version']}"
-
-
-@cache
 def evaluation_schema() -> pa.Schema:
     """Return the Arrow schema of the score tables (no metadata; no column is nullable)."""
-    return pa.schema(
-        [
-            pa.field(col["name"], _ARROW_TYPES[col["type"]], nullable=False)
-            for col in _contract()["columns"]
-        ]
-    )
+    return table_schema(TABLE_CONTRACT)
 
 
 def run_key(run: Mapping[str, Any]) -> str:
@@ -121,13 +100,14 @@ def evaluation_table(rows: Sequence[Mapping[str, Any]], run: Mapping[str, Any]) 
 
 def sort_table(table: pa.Table) -> pa.Table:
     """Return ``table`` sorted by the contract's ``sort_by`` (stable)."""
-    return table.sort_by([(name, "ascending") for name in _contract()["sort_by"]])
+    keys = load_json_contract(TABLE_CONTRACT)["sort_by"]
+    return table.sort_by([(name, "ascending") for name in keys])
 
 
 def _metadata(run: Mapping[str, Any]) -> dict[str, str]:
     inputs = {"dataset": run["dataset"], "truth": run["truth"]}
     return {
-        "ttm.schema": _table_tag(),
+        "ttm.schema": table_tag(TABLE_CONTRACT),
         "ttm.inputs": json.dumps(inputs, sort_keys=True),
         "ttm.parameters": json.dumps(run["parameters"], sort_keys=True, allow_nan=False),
         "ttm.run": run_key(run),
@@ -156,7 +136,7 @@ def read_evaluation_table(path: Path, run: Mapping[str, Any] | None = None) -> p
             version, or (with ``run``) of another run.
     """
     table = read_tagged_table(
-        path, "score", _table_tag(), evaluation_schema(), str(TABLE_CONTRACT)
+        path, "score", table_tag(TABLE_CONTRACT), evaluation_schema(), str(TABLE_CONTRACT)
     )
     metadata = table.schema.metadata or {}
     if run is not None and metadata.get(b"ttm.run", b"").decode() != run_key(run):

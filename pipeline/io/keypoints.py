@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final
 
@@ -29,6 +28,7 @@ from pipeline.io.contracts import load_json_contract
 from pipeline.io.messages import format_seconds
 from pipeline.io.observations import Coded, Observations, numpy_of
 from pipeline.io.records import Rejected, Segment
+from pipeline.io.table_contracts import table_schema, table_tag
 from pipeline.io.tables import read_tagged_table
 from pipeline.model.actions import HANDS, action_id
 
@@ -53,7 +53,6 @@ __all__ = [
 
 KEYPOINTS_CONTRACT: Final = "keypoints.schema.json"
 INT64_MAX: Final = 2**63 - 1
-_ARROW_TYPES: Final = {"string": pa.string(), "int32": pa.int32(), "int64": pa.int64()}
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,25 +63,9 @@ class InputDigest:
     sha256: str
 
 
-@cache
-def _contract() -> dict[str, Any]:
-    return load_json_contract(KEYPOINTS_CONTRACT)
-
-
-def _schema_tag() -> str:
-    contract = _contract()
-    return f"{contract['name']}/{contract['version']}"
-
-
-@cache
 def keypoint_schema() -> pa.Schema:
     """Return the Arrow schema of the keypoint table (no column is nullable)."""
-    return pa.schema(
-        [
-            pa.field(col["name"], _ARROW_TYPES[col["type"]], nullable=False)
-            for col in _contract()["columns"]
-        ]
-    )
+    return table_schema(KEYPOINTS_CONTRACT)
 
 
 def _sort_key(seg: Segment) -> tuple[str, str, int, int, str, str]:
@@ -188,7 +171,7 @@ def keypoints_table(
         "source": [s.source for s in ordered],
     }
     metadata = {
-        "ttm.schema": _schema_tag(),
+        "ttm.schema": table_tag(KEYPOINTS_CONTRACT),
         "ttm.inputs": json.dumps([{"path": d.path, "sha256": d.sha256} for d in inputs]),
         "ttm.parameters": json.dumps(dict(parameters or {}), sort_keys=True),
     }
@@ -245,7 +228,7 @@ def keypoint_violations(table: pa.Table) -> list[tuple[int, str, str]]:
     rank = np.empty(rows, dtype=np.int64)
     rank[by_group] = position - np.maximum.accumulate(np.where(first, position, 0))
     report(seq_idx != rank, "seq-idx", "seq_idx is not the rank by start")
-    keys = _contract()["sort_by"]
+    keys = load_json_contract(KEYPOINTS_CONTRACT)["sort_by"]
     # Arrow's sort is stable, and orders strings by their UTF-8 bytes: by code point.
     ordered = numpy_of(pc.sort_indices(table, sort_keys=[(k, "ascending") for k in keys]))
     report(ordered != position, "sorted", "rows are not sorted by " + ", ".join(keys))
@@ -307,7 +290,7 @@ def read_keypoint_table(path: Path | str) -> pa.Table:
     """
     path = Path(path)
     table = read_tagged_table(
-        path, "keypoint", _schema_tag(), keypoint_schema(), str(KEYPOINTS_CONTRACT)
+        path, "keypoint", table_tag(KEYPOINTS_CONTRACT), keypoint_schema(), str(KEYPOINTS_CONTRACT)
     )
     violations = keypoint_violations(table)
     if violations:
