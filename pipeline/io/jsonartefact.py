@@ -31,6 +31,7 @@ from pipeline.io.files import read_whole
 __all__ = [
     "artefact_tag",
     "artefact_tag_of",
+    "check_document",
     "json_artefact_text",
     "non_finite_key",
     "plain",
@@ -145,15 +146,26 @@ def read_json_artefact(
             what = kind_with_article(kind, "file")
             msg = f"not {what} of version {tag} (its schema tag is {found!r})"
         raise InputError(path, msg, "schema")
+    check_document(doc, path, contract)
+    result: dict[str, Any] = doc
+    return result
+
+
+def check_document(doc: Any, path: Path, contract: str, schema: str | None = None) -> None:  # noqa: ANN401 - any parsed document
+    """Raise unless ``doc`` (read from ``path``) holds to ``schemas/<contract>``, all finite.
+
+    Raises:
+        InputError: A number is NaN, infinite or beyond the float range
+            (:func:`non_finite_key`), or ``doc`` breaks the schema: the record names
+            the key at fault, the message the schema, as ``schema`` (default: its file).
+    """
     if (bad := non_finite_key(doc)) is not None:
         msg = "holds a number that is NaN, infinite or beyond the float range"
         raise InputError(path, msg, bad or "top level")
     error = _schema_error(doc, contract)
     if error is not None:
         where = "/".join(str(p) for p in error.absolute_path) or "top level"
-        raise InputError(path, f"does not match {contract}: {error.message}", where)
-    result: dict[str, Any] = doc
-    return result
+        raise InputError(path, f"does not match {schema or contract}: {error.message}", where)
 
 
 def json_artefact_text(doc: dict[str, Any], contract: str) -> str:

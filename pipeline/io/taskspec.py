@@ -6,9 +6,8 @@ import tomllib
 from pathlib import Path
 
 from pipeline.errors import InputError, SpecError
-from pipeline.io.contracts import schema_error
 from pipeline.io.files import read_whole
-from pipeline.io.jsonartefact import non_finite_key
+from pipeline.io.jsonartefact import check_document
 from pipeline.model.synthesis.taskspec import TaskSpec, task_spec
 
 __all__ = ["TASK_SPEC_CONTRACT", "read_task_spec"]
@@ -34,13 +33,7 @@ def read_task_spec(path: Path) -> TaskSpec:
         raise InputError(path, f"not TOML: {err}") from err
     # TOML has nan and inf, and the schema's minimum lets nan through; no spec value
     # means anything non-finite, and the planner cannot sample it.
-    if (bad := non_finite_key(data)) is not None:
-        msg = "holds a number that is NaN, infinite or beyond the float range"
-        raise InputError(path, msg, bad or "top level")
-    error = schema_error(data, TASK_SPEC_CONTRACT)
-    if error is not None:
-        where = "/".join(str(p) for p in error.absolute_path) or "top level"
-        raise InputError(path, f"does not match the task spec schema: {error.message}", where)
+    check_document(data, path, TASK_SPEC_CONTRACT, "the task spec schema")
     try:
         return task_spec(data)
     except SpecError as err:
