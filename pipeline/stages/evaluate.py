@@ -13,7 +13,9 @@ this process) and, at the end, ``evaluation.parquet``: every row, sorted
 (:mod:`pipeline.io.evaluation`); then the evaluation's figures and ``report.html``
 (:mod:`pipeline.stages.evaluation_report`). A run into a folder that holds the same evaluation
 reuses the scenarios finished there, so an interrupted evaluation goes on where it
-stopped; a folder of another evaluation is refused unless ``restart`` discards it.
+stopped; a folder of another evaluation is refused unless ``restart`` discards it
+(:mod:`pipeline.io.evaluation_folder`). The parameters are :class:`EvaluateOptions`
+(:mod:`pipeline.stages.evaluate_options`).
 A scenario's rows do not depend on how many jobs run it, nor on which scenarios ran
 before, so a resumed evaluation gives the table an uninterrupted one gives.
 """
@@ -21,37 +23,31 @@ before, so a resumed evaluation gives the table an uninterrupted one gives.
 from __future__ import annotations
 
 import functools
-import shutil
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Final
+from typing import Any
 
 import pandas as pd
 import pyarrow as pa
 
 from pipeline._version import __version__
 from pipeline.defaults import DEFAULT_DEMOS
-from pipeline.errors import InfeasibleError, InputError, OutputError, UsageError
+from pipeline.errors import InfeasibleError, InputError, UsageError
 from pipeline.io.evaluation import (
     RUN_FILE,
     TABLE_FILE,
     evaluation_table,
-    read_evaluation_run,
-    read_evaluation_table,
     sort_table,
-    write_evaluation_run,
     write_evaluation_table,
 )
+from pipeline.io.evaluation_folder import finished_parts, open_run, part_path
 from pipeline.io.inputs import input_ref
 from pipeline.io.keypoints import read_keypoints
 from pipeline.io.truth import read_truth
-from pipeline.limits import MAX_EVALUATE_SCENARIOS
-from pipeline.model.constraints.inference import DEFAULT_TAU
 from pipeline.model.constraints.task import Method
 from pipeline.model.evaluation.learning import (
-    METHODS,
     LearningConfig,
     Prepared,
     prepare,
@@ -60,13 +56,10 @@ from pipeline.model.evaluation.learning import (
 )
 from pipeline.model.evaluation.scoring import closure_of
 from pipeline.model.evaluation.truth import Truth
-from pipeline.model.mixture import DEFAULT_MIN_STD, MixtureConfig
-from pipeline.model.relations.fuzzy import DEFAULT_EPSILON
-from pipeline.stages.checks import Check, learning_checks, raise_first
+from pipeline.stages.evaluate_options import EvaluateOptions
 from pipeline.stages.evaluation_report import REPORT_FILE, SUMMARY_FILE, evaluation_report
 from pipeline.stages.extract import read_recordings
 from pipeline.stages.fit import (
-    DEFAULT_IGNORE,
     check_fit_limits,
     learning_observations,
     observation_columns,
@@ -83,91 +76,6 @@ __all__ = [
     "evaluate",
     "part_path",
 ]
-
-
-PARTS: Final = "scenarios"
-
-
-@dataclass(frozen=True, slots=True)
-class EvaluateOptions:
-    """Parameters of the evaluate stage (all recorded in ``evaluation.json``).
-
-    Attributes:
-        scenarios: Number of scenarios S.
-        demos: Demonstrations per scenario D; ``None``: :data:`DEFAULT_DEMOS`, or all
-            of them if the dataset has fewer.
-        methods: The methods scored at each step, of ``apkm`` and ``symbolic``.
-        seed: Seed of the scenarios' draws (scenario s draws from (seed, s)).
-        tau: Least degree of a candidate STTC.
-        epsilon: Equality margin, seconds.
-        min_std: Variance floor of the GMMs as a standard deviation, seconds.
-        max_components: Largest number of GMM components tried.
-        ignore: Labels left out (verbs or action ids), as in ``ttm-pipe fit``.
-        cold: Fit every step's GMMs from cold starts (``ttm-pipe fit``'s fits) instead
-            of starting from the previous step's: the reference for the warm starts.
-        occurrences: Learn repeated actions as their occurrences, as ``ttm-pipe fit
-            --occurrences`` does (the truth must then name them ``action #k``).
-    """
-
-    scenarios: int = 100
-    demos: int | None = None
-    methods: tuple[Method, ...] = METHODS
-    seed: int = 0
-    tau: float = DEFAULT_TAU
-    epsilon: float = DEFAULT_EPSILON
-    min_std: float = DEFAULT_MIN_STD
-    max_components: int = 10
-    ignore: tuple[str, ...] = DEFAULT_IGNORE
-    cold: bool = False
-    occurrences: bool = False
-
-    def check(self) -> None:
-        """Raise :class:`UsageError` for an option out of range."""
-        scenarios = self.scenarios
-        raise_first(
-            [
-                Check(scenarios < 1, "scenarios", f"must be at least 1, got {scenarios}"),
-                Check(
-                    scenarios > MAX_EVALUATE_SCENARIOS,
-                    "scenarios",
-                    f"may be at most {MAX_EVALUATE_SCENARIOS}, got {scenarios}",
-                ),
-                Check(
-                    self.demos is not None and self.demos < 1,
-                    "demos",
-                    f"must be at least 1, got {self.demos}",
-                ),
-                *learning_checks(
-                    seed=self.seed,
-                    tau=self.tau,
-                    epsilon=self.epsilon,
-                    min_std=self.min_std,
-                    max_components=self.max_components,
-                ),
-            ]
-        )
-        choices = ", ".join(METHODS)
-        if unknown := [m for m in self.methods if m not in METHODS]:
-            msg = f"methods names an unknown one, {unknown[0]!r}; choose from {choices}"
-            raise UsageError(msg, option="methods")
-        if not self.methods:
-            msg = f"methods names no method; choose from {choices}"
-            raise UsageError(msg, option="methods")
-
-    def chosen_methods(self) -> tuple[Method, ...]:
-        """The methods, each once, in :data:`~pipeline.model.evaluation.learning.METHODS` order."""
-        return tuple(m for m in METHODS if m in self.methods)
-
-    def learning_config(self) -> LearningConfig:
-        """How each step learns with these options."""
-        mixture = MixtureConfig(max_components=self.max_components, min_std=self.min_std)
-        return LearningConfig(
-            mixture=mixture,
-            epsilon=self.epsilon,
-            tau=self.tau,
-            methods=self.chosen_methods(),
-            warm_start=not self.cold,
-        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -222,15 +130,6 @@ class EvaluateResult:
     report: Path
 
 
-def part_path(output_dir: Path, scenario: int) -> Path:
-    """Return where the scores of one scenario go.
-
-    >>> part_path(Path("ev"), 42).as_posix()
-    'ev/scenarios/scenario_00042.parquet'
-    """
-    return output_dir / PARTS / f"scenario_{scenario:05d}.parquet"
-
-
 def _read_dataset(path: Path, show_progress: bool) -> pd.DataFrame:
     """A keypoint table (``.parquet``) as it is; anything else read as recordings."""
     if path.suffix == ".parquet" and not path.is_dir():
@@ -260,72 +159,6 @@ def _demos(options: EvaluateOptions, available: int) -> int:
         msg = f"--demos {options.demos} is more than the {available} demonstrations of the dataset"
         raise UsageError(msg)
     return options.demos
-
-
-_UNSET: Final[dict[str, Any]] = {"occurrences": False}
-"""Parameters recorded only when set, and their value when absent."""
-
-
-def _value(parameters: dict[str, Any], key: str) -> Any:  # noqa: ANN401 - any parameter
-    return parameters.get(key, _UNSET.get(key))
-
-
-def _differences(found: dict[str, Any], wanted: dict[str, Any]) -> list[str]:
-    """What differs between a recorded run and this one, in words."""
-    changes = [
-        f"the {kind} has changed (sha256)"
-        for kind in ("dataset", "truth")
-        if found[kind]["sha256"] != wanted[kind]["sha256"]
-    ]
-    old, new = found["parameters"], wanted["parameters"]
-    # Over the keys of both: an option recorded only when set differs by its absence.
-    changes += [
-        f"{key.replace('_', '-')}: {_value(old, key)!r} there, {_value(new, key)!r} now"
-        for key in [*new, *(k for k in old if k not in new)]
-        if _value(old, key) != _value(new, key)
-    ]
-    return changes
-
-
-def _open_run(output_dir: Path, run: dict[str, Any], *, restart: bool) -> None:
-    """Make ``output_dir`` hold this evaluation: new, resumed, or (``restart``) redone."""
-    run_file, parts = output_dir / RUN_FILE, output_dir / PARTS
-    advice = "choose another output folder, or pass --restart to start this one over"
-    if restart:
-        try:
-            if parts.exists():
-                shutil.rmtree(parts)
-            # the table, and the report of it (written anew at the end)
-            for name in (TABLE_FILE, REPORT_FILE, SUMMARY_FILE):
-                (output_dir / name).unlink(missing_ok=True)
-        except OSError as err:
-            raise OutputError(output_dir, f"cannot discard the earlier evaluation: {err}") from err
-    elif run_file.exists():
-        try:
-            found = read_evaluation_run(run_file)
-        except InputError as err:
-            msg = f"{err}; {advice}"
-            raise UsageError(msg) from err
-        if changes := _differences(found, run):
-            listed = "; ".join(changes)
-            msg = f"{output_dir} holds an evaluation of other inputs or parameters ({listed})"
-            msg = f"{msg}: {advice}"
-            raise UsageError(msg)
-        return
-    elif parts.exists():
-        msg = f"{parts} holds scenarios of an evaluation without {RUN_FILE}: {advice}"
-        raise UsageError(msg)
-    write_evaluation_run(run, run_file)
-
-
-def _finished(path: Path, run: dict[str, Any], scenario: int, rows: int) -> pa.Table | None:
-    """The scores of a scenario finished before, or ``None`` if its part is not whole."""
-    try:
-        table = read_evaluation_table(path, run)
-    except InputError:
-        return None
-    scenarios = table.column("scenario").unique().to_pylist()
-    return table if table.num_rows == rows and scenarios == [scenario] else None
 
 
 def _scenario_rows(
@@ -418,35 +251,17 @@ def evaluate(  # noqa: PLR0913 - keyword-only execution settings
     available = len(prepared.demos)
     demos = _demos(options, available)
     methods = options.chosen_methods()
-    parameters: dict[str, Any] = {
-        "scenarios": options.scenarios,
-        "demos": demos,
-        "methods": list(methods),
-        "seed": options.seed,
-        "tau": options.tau,
-        "epsilon": options.epsilon,
-        "min_std": options.min_std,
-        "max_components": options.max_components,
-        "ignore": sorted(set(options.ignore)),
-        "cold": options.cold,
-    }
-    if options.occurrences:  # absent otherwise: folders of earlier runs still resume
-        parameters["occurrences"] = True
     run = {
         "ttm_pipe": __version__,
         "dataset": input_ref(dataset, output_dir / RUN_FILE),
         "truth": input_ref(truth_path, output_dir / RUN_FILE),
         "task": truth_model.task,
         "demonstrations": available,
-        "parameters": parameters,
+        "parameters": options.parameters(demos),
     }
-    _open_run(output_dir, run, restart=restart)
+    open_run(output_dir, run, restart=restart, derived=(REPORT_FILE, SUMMARY_FILE))
 
-    rows_per_scenario = demos * len(methods)
-    parts: dict[int, pa.Table] = {}
-    for s in range(options.scenarios):
-        if (found := _finished(part_path(output_dir, s), run, s, rows_per_scenario)) is not None:
-            parts[s] = found
+    parts = finished_parts(output_dir, run, options.scenarios, demos * len(methods))
     reused = len(parts)
     pending = [
         (s, scenario_order(available, demos, options.seed, s))
