@@ -10,15 +10,16 @@ A run into a folder (:func:`open_run`) starts it, resumes it when its
 ``evaluation.json`` records the same inputs (by SHA-256) and parameters, or refuses it,
 saying what differs; with ``restart`` it discards the earlier scenarios first. A
 resumed run reuses the scenarios whose parts are whole and of its run
-(:func:`finished_parts`).
+(:func:`finished_parts`). :func:`read_evaluation_folder` reads a finished folder.
 """
 
 from __future__ import annotations
 
 import shutil
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import pyarrow as pa
 
@@ -31,11 +32,16 @@ from pipeline.io.evaluation import (
     write_evaluation_run,
 )
 
+if TYPE_CHECKING:
+    import pandas as pd
+
 __all__ = [
     "PARTS",
+    "EvaluationRun",
     "finished_parts",
     "open_run",
     "part_path",
+    "read_evaluation_folder",
 ]
 
 PARTS: Final = "scenarios"
@@ -144,3 +150,47 @@ def finished_parts(
         if (found := _finished(part_path(output_dir, s), run, s, rows)) is not None:
             parts[s] = found
     return parts
+
+
+@dataclass(frozen=True, slots=True)
+class EvaluationRun:
+    """A finished evaluation as the report reads it.
+
+    Attributes:
+        folder: The evaluation's folder.
+        run: Its ``evaluation.json`` (without the schema tag).
+        table: Its ``evaluation.parquet``: one row per scenario, step and method.
+    """
+
+    folder: Path
+    run: dict[str, Any]
+    table: pd.DataFrame
+
+    @property
+    def name(self) -> str:
+        """The truth's task recorded in ``evaluation.json``, else the folder's name."""
+        task = self.run.get("task")
+        return str(task) if task else self.folder.resolve().name
+
+
+def read_evaluation_folder(folder: Path) -> EvaluationRun:
+    """Read a finished evaluation's folder.
+
+    Raises:
+        InputError: The folder is missing, holds no evaluation, an unfinished one (no
+            ``evaluation.parquet`` yet), or files that are unreadable or do not belong
+            together.
+    """
+    if not folder.is_dir():
+        raise InputError(folder, "no such folder (an output folder of ttm-pipe evaluate)")
+    run_file, table_file = folder / RUN_FILE, folder / TABLE_FILE
+    if not table_file.is_file():
+        reason = (
+            f"an unfinished evaluation: no {TABLE_FILE} yet (run the same ttm-pipe "
+            "evaluate again to finish it)"
+            if run_file.is_file()
+            else f"not an evaluation's folder: no {RUN_FILE}, no {TABLE_FILE}"
+        )
+        raise InputError(folder, reason)
+    run = read_evaluation_run(run_file)
+    return EvaluationRun(folder, run, read_evaluation_table(table_file, run).to_pandas())

@@ -24,6 +24,7 @@ from pipeline.errors import UsageError
 from pipeline.io.atomic import atomic_output
 from pipeline.plots.evaluation import parameter_sweep_figure
 from pipeline.stages.evaluate import EvaluateOptions, EvaluateResult, evaluate
+from pipeline.stages.evaluation_summary import SCORE_COLUMNS
 from pipeline.stages.htmlreport import png_bytes, svg_bytes
 from pipeline.stages.sweep import parse_grid
 
@@ -45,17 +46,6 @@ PARAMETERS: Final[dict[str, SweptParameter]] = {
     "min-std": "min_std",
 }
 """The parameters by their option names."""
-
-_COLUMNS: Final = (
-    "method",
-    "step",
-    "scenarios",
-    "precision_mean",
-    "precision_std",
-    "recall_mean",
-    "recall_std",
-    "correct",
-)
 
 
 @dataclass(frozen=True, slots=True)
@@ -224,7 +214,7 @@ def evaluate_sweep(  # noqa: PLR0913 - keyword-only execution settings, as evalu
         rows += _rows(grid, value, result, point.scenarios)
         if on_point is not None:
             on_point(grid.folder(value), result)
-    table = pd.DataFrame(rows, columns=[grid.parameter, *_COLUMNS])
+    table = pd.DataFrame(rows, columns=[grid.parameter, *SCORE_COLUMNS])
     csv_path = output_dir / "sweep.csv"
     # the parameter as given (0.0136, not 0.013600); the figures to 6 decimals
     written = table.assign(**{grid.parameter: [repr(v) for v in table[grid.parameter]]})

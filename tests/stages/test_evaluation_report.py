@@ -26,15 +26,10 @@ from typer.testing import Result
 
 from pipeline.errors import InputError
 from pipeline.io.digest import sha256_of
+from pipeline.io.evaluation_folder import EvaluationRun, read_evaluation_folder
 from pipeline.stages.evaluate import EvaluateOptions, evaluate
-from pipeline.stages.evaluation_report import (
-    EvaluationRun,
-    NoiseLevel,
-    evaluation_report,
-    noise_level,
-    noise_sweep,
-    read_evaluation_folder,
-)
+from pipeline.stages.evaluation_report import evaluation_report
+from pipeline.stages.evaluation_summary import NoiseLevel, noise_level, noise_sweep
 
 Cli = Callable[..., Result]
 

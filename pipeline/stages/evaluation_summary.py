@@ -1,0 +1,204 @@
+"""The evaluation report's figures (numbers): the final figures and the noise sweep.
+
+- :func:`final_figures`: per method, at the steps of :func:`summary_steps`, precision
+  and recall (mean and std over the scenarios), correct scenarios and false positives;
+  ``summary.csv`` holds them for every dataset;
+- :func:`noise_sweep`: each evaluation of a task evaluated at two or more
+  annotation-noise levels (:func:`noise_level`, its truth's boundary sigma) at its last
+  step; ``noise_sweep.csv`` holds them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Final
+
+import pandas as pd
+
+from pipeline.io.digest import sha256_of
+from pipeline.io.evaluation import RUN_FILE
+from pipeline.io.evaluation_folder import EvaluationRun
+from pipeline.io.inputs import locate_recorded
+from pipeline.io.truth import read_truth
+from pipeline.plots.evaluation import curve_statistics
+
+__all__ = [
+    "NOISE_COLUMNS",
+    "SCORE_COLUMNS",
+    "SUMMARY_COLUMNS",
+    "SUMMARY_STEPS",
+    "NoiseLevel",
+    "final_figures",
+    "noise_level",
+    "noise_sweep",
+    "summary_steps",
+]
+
+SUMMARY_STEPS: Final = (1, 5, 10, 20, 50)
+"""The steps the final figures show besides the last (those a scenario reaches)."""
+
+SCORE_COLUMNS: Final = (
+    "method",
+    "step",
+    "scenarios",
+    "precision_mean",
+    "precision_std",
+    "recall_mean",
+    "recall_std",
+    "correct",
+)
+"""A method's figures at a step, over the scenarios (correct: correct scenarios)."""
+SUMMARY_COLUMNS: Final = ("dataset", *SCORE_COLUMNS, "fp", "entailed_fp")
+"""The columns of ``summary.csv``."""
+NOISE_COLUMNS: Final = (
+    "task",
+    "boundary",
+    "method",
+    "demos",
+    "scenarios",
+    "precision_mean",
+    "precision_std",
+    "recall_mean",
+    "recall_std",
+    "correct_share",
+    "behind_recall",
+    "behind_correct",
+)
+"""The columns of ``noise_sweep.csv``."""
+
+
+@dataclass(frozen=True, slots=True)
+class NoiseLevel:
+    """The annotation noise an evaluation's truth was made with.
+
+    Attributes:
+        task: The truth's task.
+        boundary: The truth's ``parameters.noise.boundary``: the std (s) of the moves of
+            the labels' boundaries; 0.0 for a truth that records no noise.
+    """
+
+    task: str
+    boundary: float
+
+
+def summary_steps(last: int) -> tuple[int, ...]:
+    """The steps of the final figures for scenarios of ``last`` demonstrations.
+
+    >>> summary_steps(100), summary_steps(8), summary_steps(1)
+    ((1, 5, 10, 20, 50, 100), (1, 5, 8), (1,))
+    """
+    return (*(s for s in SUMMARY_STEPS if s < last), last)
+
+
+def final_figures(scores: pd.DataFrame) -> pd.DataFrame:
+    """Per method, at the steps of :func:`summary_steps`: the figures over the scenarios.
+
+    Columns: method, step, scenarios, precision_mean, precision_std, recall_mean,
+    recall_std (population std, as :func:`~pipeline.plots.evaluation.curve_statistics`),
+    correct (correct learning scenarios), fp (false positives summed over the
+    scenarios, entailed ones included) and entailed_fp (those of them the truth
+    entails).
+
+    >>> t = pd.DataFrame(
+    ...     {
+    ...         "scenario": [0, 1, 0, 1],
+    ...         "step": [1, 1, 2, 2],
+    ...         "method": ["apkm"] * 4,
+    ...         "precision": [0.5, 1.0, 1.0, 1.0],
+    ...         "recall": [1.0] * 4,
+    ...         "correct": [False, True, True, True],
+    ...         "fp": [2, 0, 1, 0],
+    ...         "entailed_fp": [1, 0, 1, 0],
+    ...     }
+    ... )
+    >>> f = final_figures(t)
+    >>> [f[c].tolist() for c in ("step", "precision_mean", "correct", "fp", "entailed_fp")]
+    [[1, 2], [0.75, 1.0], [1, 2], [2, 1], [1, 1]]
+    """
+    steps = summary_steps(int(scores["step"].max()))
+    stats = curve_statistics(scores)
+    fps = scores.groupby(["method", "step"], sort=True)[["fp", "entailed_fp"]].sum()
+    merged = stats.merge(fps.reset_index(), on=["method", "step"])
+    merged = merged[merged["step"].isin(steps)].reset_index(drop=True)
+    merged[["fp", "entailed_fp"]] = merged[["fp", "entailed_fp"]].astype(int)
+    return merged[list(SUMMARY_COLUMNS[1:])]
+
+
+def noise_level(run: EvaluationRun) -> NoiseLevel | None:
+    """The noise level of an evaluation: its truth's task and boundary sigma.
+
+    The truth is the file ``evaluation.json`` records, its path taken from the
+    evaluation's folder, else (earlier versions) from the working folder. A truth
+    missing at both, or
+    changed since the evaluation (its sha256 differs), gives no noise level: it need
+    not be the one evaluated against.
+
+    Raises:
+        InputError: The truth is unreadable, or its ``parameters.noise.boundary`` is not
+            a number.
+    """
+    recorded = run.run["truth"]
+    path = locate_recorded(str(recorded["path"]), run.folder / RUN_FILE)
+    if path is None or not path.is_file() or sha256_of(path) != recorded["sha256"]:
+        return None
+    truth = read_truth(path)
+    return NoiseLevel(truth.task, truth.boundary_noise)
+
+
+def _last_step(scores: pd.DataFrame) -> pd.DataFrame:
+    """Per method, the figures of the last step (:func:`curve_statistics`).
+
+    With the steps, over all steps, at which the method is behind another one: in mean
+    recall, and in correct scenarios (``behind_recall``, ``behind_correct``).
+    """
+    stats = curve_statistics(scores[scores["step"] == scores["step"].max()])
+    per_step = scores.groupby(["step", "method"])[["recall", "correct"]].agg(
+        {"recall": "mean", "correct": "sum"}
+    )
+    best = per_step.groupby("step").transform("max")
+    behind = pd.DataFrame(
+        {
+            "behind_recall": per_step["recall"] < best["recall"] - 1e-12,
+            "behind_correct": per_step["correct"] < best["correct"],
+        }
+    )
+    counts = behind.groupby("method").sum().astype(int).reset_index()
+    stats = stats.merge(counts, on="method", how="left")
+    return stats.assign(correct_share=100.0 * stats["correct"] / stats["scenarios"])
+
+
+def noise_sweep(runs: Sequence[EvaluationRun]) -> pd.DataFrame:
+    """The noise sweeps of the tasks evaluated at two or more boundary sigmas.
+
+    One row per such evaluation (:func:`noise_level`) and method, at the evaluation's
+    last step, sorted by task and boundary (evaluations of one task and sigma in the
+    order given), then method. Columns: task, boundary (s), method, demos (the last step),
+    scenarios, precision_mean, precision_std, recall_mean, recall_std (over the
+    scenarios, ddof 0, as :func:`~pipeline.plots.evaluation.curve_statistics`) and
+    correct_share (percent of the scenarios that are correct learning scenarios), and
+    behind_recall and behind_correct: at how many of all the steps the method's mean
+    recall, or its number of correct scenarios, is below another method's. Empty when
+    no task has two sigmas; one evaluation reads no truth.
+
+    Raises:
+        InputError: As :func:`noise_level`.
+    """
+    levels = [noise_level(r) for r in runs] if len(runs) > 1 else []
+    sigmas: dict[str, set[float]] = {}
+    for level in levels:
+        if level is not None:
+            sigmas.setdefault(level.task, set()).add(level.boundary)
+    swept = sorted(
+        ((level.task, level.boundary, i) for i, level in enumerate(levels) if level is not None),
+        key=lambda item: (item[0], item[1]),
+    )
+    parts = [
+        _last_step(runs[i].table).assign(task=task, boundary=boundary)
+        for task, boundary, i in swept
+        if len(sigmas[task]) > 1
+    ]
+    if not parts:
+        return pd.DataFrame(columns=list(NOISE_COLUMNS))
+    rows = pd.concat(parts, ignore_index=True).rename(columns={"step": "demos"})
+    return rows[list(NOISE_COLUMNS)]
