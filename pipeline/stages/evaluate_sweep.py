@@ -24,7 +24,7 @@ from pipeline.errors import UsageError
 from pipeline.io.atomic import atomic_output
 from pipeline.plots.evaluation import parameter_sweep_figure
 from pipeline.stages.evaluate import EvaluateOptions, EvaluateResult, evaluate
-from pipeline.stages.evaluation_summary import SCORE_COLUMNS
+from pipeline.stages.evaluation_report.summary import SCORE_COLUMNS
 from pipeline.stages.htmlreport import png_bytes, svg_bytes
 from pipeline.stages.sweep import parse_grid
 

@@ -29,7 +29,7 @@ from pipeline.io.digest import sha256_of
 from pipeline.io.evaluation_folder import EvaluationRun, read_evaluation_folder
 from pipeline.stages.evaluate import EvaluateOptions, evaluate
 from pipeline.stages.evaluation_report import evaluation_report
-from pipeline.stages.evaluation_summary import NoiseLevel, noise_level, noise_sweep
+from pipeline.stages.evaluation_report.summary import NoiseLevel, noise_level, noise_sweep
 
 Cli = Callable[..., Result]
 

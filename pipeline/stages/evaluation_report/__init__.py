@@ -11,9 +11,9 @@ writes into an output folder:
   of demonstrations, one panel per dataset
   (:func:`~pipeline.plots.evaluation.correct_scenarios_figure`);
 - ``summary.csv``: the final figures
-  (:func:`~pipeline.stages.evaluation_summary.final_figures`) of every dataset;
+  (:func:`~pipeline.stages.evaluation_report.summary.final_figures`) of every dataset;
 - a noise sweep, when evaluations of one task were made at two or more annotation-noise
-  levels (:func:`~pipeline.stages.evaluation_summary.noise_sweep`): ``noise_sweep.csv``,
+  levels (:func:`~pipeline.stages.evaluation_report.summary.noise_sweep`): ``noise_sweep.csv``,
   each evaluation's last step against its truth's boundary sigma, and
   ``noise_sweep.png`` and ``.svg``
   (:func:`~pipeline.plots.evaluation.noise_sweep_figure`); none of them otherwise;
@@ -24,6 +24,10 @@ A dataset is named by the truth's task that ``evaluation.json`` records, else by
 folder; datasets of the same name (the noise levels of one task among them) are told
 apart by their folders. The same inputs give the same bytes
 (:mod:`pipeline.stages.htmlreport`).
+
+The package holds the run that reads the folders and writes the files; its parts are
+the figures' numbers (:mod:`~pipeline.stages.evaluation_report.summary`) and the page's
+sections (:mod:`~pipeline.stages.evaluation_report.html`).
 """
 
 from __future__ import annotations
@@ -42,8 +46,8 @@ from pipeline.plots.evaluation import (
     learning_curve_figure,
     noise_sweep_figure,
 )
-from pipeline.stages.evaluation_html import final_html, inputs_html, noise_html
-from pipeline.stages.evaluation_summary import SUMMARY_COLUMNS, final_figures, noise_sweep
+from pipeline.stages.evaluation_report.html import final_html, inputs_html, noise_html
+from pipeline.stages.evaluation_report.summary import SUMMARY_COLUMNS, final_figures, noise_sweep
 from pipeline.stages.htmlreport import (
     figures_html,
     page,
@@ -76,9 +80,9 @@ class EvaluationReportResult:
         figures: The PNG and SVG files, in the order the report shows them.
         datasets: The datasets' names, in the order of the runs given.
         final: The rows of ``summary.csv``
-            (:func:`~pipeline.stages.evaluation_summary.final_figures`, with ``dataset``).
+            (:func:`~pipeline.stages.evaluation_report.summary.final_figures`, with ``dataset``).
         noise_sweep: ``noise_sweep.csv``; ``None`` when no task has two noise levels.
-        sweep: Its rows (:func:`~pipeline.stages.evaluation_summary.noise_sweep`);
+        sweep: Its rows (:func:`~pipeline.stages.evaluation_report.summary.noise_sweep`);
             ``None`` with it.
     """
 
@@ -113,7 +117,7 @@ def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationRepor
 
     With evaluations of a task at two or more noise levels, also ``noise_sweep.csv``,
     ``noise_sweep.png`` and ``noise_sweep.svg``
-    (:func:`~pipeline.stages.evaluation_summary.noise_sweep`).
+    (:func:`~pipeline.stages.evaluation_report.summary.noise_sweep`).
 
     Args:
         runs: Output folders of ``ttm-pipe evaluate``, one dataset each (at least one).
@@ -122,7 +126,7 @@ def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationRepor
 
     Raises:
         InputError: A folder holds no finished evaluation, or its files (or a truth's
-            noise, :func:`~pipeline.stages.evaluation_summary.noise_level`) are unreadable.
+            noise, :func:`~pipeline.stages.evaluation_report.summary.noise_level`) are unreadable.
         ValueError: ``runs`` is empty (a bug of the caller).
         OutputError: A file cannot be written.
     """

@@ -14,10 +14,12 @@ this process) and, at the end, ``evaluation.parquet``: every row, sorted
 (:mod:`pipeline.stages.evaluation_report`). A run into a folder that holds the same evaluation
 reuses the scenarios finished there, so an interrupted evaluation goes on where it
 stopped; a folder of another evaluation is refused unless ``restart`` discards it
-(:mod:`pipeline.io.evaluation_folder`). The parameters are :class:`EvaluateOptions`
-(:mod:`pipeline.stages.evaluate_options`).
-A scenario's rows do not depend on how many jobs run it, nor on which scenarios ran
-before, so a resumed evaluation gives the table an uninterrupted one gives.
+(:mod:`pipeline.io.evaluation_folder`). A scenario's rows do not depend on how many
+jobs run it, nor on which scenarios ran before, so a resumed evaluation gives the table
+an uninterrupted one gives.
+
+The package holds the run; its parameters are :class:`EvaluateOptions`
+(:mod:`~pipeline.stages.evaluate.options`).
 """
 
 from __future__ import annotations
@@ -56,7 +58,7 @@ from pipeline.model.evaluation.learning import (
 )
 from pipeline.model.evaluation.scoring import closure_of
 from pipeline.model.evaluation.truth import Truth
-from pipeline.stages.evaluate_options import EvaluateOptions
+from pipeline.stages.evaluate.options import EvaluateOptions
 from pipeline.stages.evaluation_report import REPORT_FILE, SUMMARY_FILE, evaluation_report
 from pipeline.stages.extract import read_recordings
 from pipeline.stages.fit import (
