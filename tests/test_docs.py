@@ -149,6 +149,20 @@ def test_the_code_cross_references_only_what_exists() -> None:
     assert [(f, n) for f, n in sorted(names) if not resolves(n)] == []
 
 
+# A file of the repository a docstring or comment points at: ``tests/io/test_x.py``.
+_CODE_PATH = re.compile(r"[`(\s]((?:tests|bench|schemas|tools|fuzz|sample_logs)/[\w./-]*\w)")
+
+
+def test_the_code_points_only_at_files_that_exist() -> None:
+    cited = {
+        (str(file.relative_to(ROOT)), path)
+        for file in sorted((ROOT / "pipeline").rglob("*.py"))
+        for path in _CODE_PATH.findall(file.read_text(encoding="utf-8"))
+    }
+    assert len(cited) > 10
+    assert [(f, p) for f, p in sorted(cited) if not (ROOT / p).exists()] == []
+
+
 def test_a_moved_module_or_function_is_not_resolved() -> None:
     assert resolves("pipeline.model.relations.allen.point_conditions")
     assert not resolves("pipeline.model.relations.allen.no_such_function")

@@ -128,7 +128,7 @@ def test_the_copy_of_the_package_keeps_every_contract(tmp_path: Path) -> None:
         ),
         # evaluate's one ignored import (of evaluation_report) allows no other.
         (
-            "pipeline/stages/evaluate.py",
+            "pipeline/stages/evaluate/__init__.py",
             "import pipeline.stages.extract",
             "pipeline.stages.evaluate is not allowed to import pipeline.stages.extract",
         ),

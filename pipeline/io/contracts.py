@@ -91,7 +91,7 @@ def schema_error(doc: Any, name: str) -> ValidationError | None:  # noqa: ANN401
     Python and says *whether* a document holds, 5 to 20 times as fast as jsonschema's
     walk (a 43-action apkm.json: 1.1 s against 0.05 s), so a valid document, the usual
     case, pays only that; jsonschema's ``best_match`` then says *why* one does not,
-    naming the key at fault. ``tests/io/test_contracts.py`` holds the two to the same
+    naming the key at fault. ``tests/fuzz/test_fuzz_artefacts.py`` holds the two to the same
     verdicts on every contract.
     """
     try:
