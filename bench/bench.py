@@ -323,7 +323,7 @@ def _step(
         step, lap["fit"], lap["degrees"], lap["assign"], subtasks_scoring, add_rest + infer_rest
     )
     row: dict[str, dict[str, Any]] = {
-        m: {"precision": s.precision, "recall": s.recall, "correct": s.correct_scenario}
+        m: {"precision": s.precision, "recall": s.recall, "correct_scenario": s.correct_scenario}
         for m, s in scores.items()
     }
     return times, row

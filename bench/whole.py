@@ -242,7 +242,7 @@ def _last_correct(path: Path, scenarios: int) -> dict[str, int]:
     frame = pq.read_table(path).to_pandas()
     frame = frame[frame["scenario"] < scenarios]
     last = frame[frame["step"] == frame["step"].max()]
-    counts = last.groupby("method")["correct"].sum()
+    counts = last.groupby("method")["correct_scenario"].sum()
     return dict(zip(map(str, counts.index), map(int, counts.tolist()), strict=True))
 
 

@@ -54,7 +54,7 @@ def curve_statistics(table: pd.DataFrame) -> pd.DataFrame:
     ...         "method": ["apkm"] * 2,
     ...         "precision": [0.5, 1.0],
     ...         "recall": [1.0, 1.0],
-    ...         "correct": [False, True],
+    ...         "correct_scenario": [False, True],
     ...     }
     ... )
     >>> row = curve_statistics(t).iloc[0]
@@ -67,7 +67,7 @@ def curve_statistics(table: pd.DataFrame) -> pd.DataFrame:
         precision_std=("precision", lambda s: float(s.std(ddof=0))),
         recall_mean=("recall", "mean"),
         recall_std=("recall", lambda s: float(s.std(ddof=0))),
-        correct=("correct", "sum"),
+        correct=("correct_scenario", "sum"),
         scenarios=("scenario", "nunique"),
     )
     stats["correct"] = stats["correct"].astype(int)

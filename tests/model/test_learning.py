@@ -142,7 +142,7 @@ def test_a_scenario_scores_every_step_for_both_methods(prepared: Prepared) -> No
     assert last["symbolic"].score.recall == 1.0
     row = last["apkm"].metrics()
     assert row["tp"] + row["fn"] == len(truth.sttcs)
-    assert row["correct"] == (row["subtasks_correct"] and row["precedences_correct"])
+    assert row["correct_scenario"] == (row["subtasks_correct"] and row["precedences_correct"])
     again = run_scenario(prepared, order, truth, scenario=2)
     assert [r.metrics() for r in again] == [r.metrics() for r in results]
 

@@ -31,7 +31,7 @@ def table() -> pd.DataFrame:
                     "method": method,
                     "precision": p,
                     "recall": 1.0,
-                    "correct": (method == "apkm" and step == 2) or scenario == 1,
+                    "correct_scenario": (method == "apkm" and step == 2) or scenario == 1,
                 }
             )
     return pd.DataFrame(rows)

@@ -58,7 +58,7 @@ COLUMNS = {
     "sttcs": pa.int32(),
     "subtasks_correct": pa.bool_(),
     "precedences_correct": pa.bool_(),
-    "correct": pa.bool_(),
+    "correct_scenario": pa.bool_(),
 }
 
 
@@ -131,7 +131,9 @@ def test_a_small_evaluation_scores_every_step_of_every_scenario(
     assert all(0.0 <= r["precision"] <= 1.0 and 0.0 <= r["recall"] <= 1.0 for r in rows)
     truth = read_truth(TRUTH)
     assert all(r["tp"] + r["fn"] == len(truth.sttcs) for r in rows)
-    assert all(r["correct"] == (r["subtasks_correct"] and r["precedences_correct"]) for r in rows)
+    assert all(
+        r["correct_scenario"] == (r["subtasks_correct"] and r["precedences_correct"]) for r in rows
+    )
     # Each scenario adds eight different demonstrations; the scenarios draw apart.
     orders = [[r["demo"] for r in rows if r["scenario"] == s][::2] for s in range(3)]
     assert all(len(set(order)) == 8 for order in orders)

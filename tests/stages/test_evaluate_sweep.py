@@ -43,7 +43,7 @@ def final_rows(folder: Path, tau: float) -> list[dict[str, object]]:
             "precision_std": np.std(group["precision"].to_numpy()),
             "recall_mean": group["recall"].mean(),
             "recall_std": np.std(group["recall"].to_numpy()),
-            "correct": int(group["correct"].sum()),
+            "correct": int(group["correct_scenario"].sum()),
         }
         for method, group in last.groupby("method")
     ]

@@ -112,9 +112,9 @@ def expected_sweep(folders: dict[float, Path]) -> pd.DataFrame:
                     "precision_std": np.std(group["precision"].to_numpy()),
                     "recall_mean": group["recall"].mean(),
                     "recall_std": np.std(group["recall"].to_numpy()),
-                    "correct_share": 100 * group["correct"].sum() / len(group),
+                    "correct_share": 100 * group["correct_scenario"].sum() / len(group),
                     "behind_recall": steps_behind(table, str(method), "recall", "mean"),
-                    "behind_correct": steps_behind(table, str(method), "correct", "sum"),
+                    "behind_correct": steps_behind(table, str(method), "correct_scenario", "sum"),
                 }
             )
     return pd.DataFrame(rows)
@@ -147,7 +147,7 @@ def expected_rows(folder: Path) -> pd.DataFrame:
                 "precision_std": np.std(group["precision"].to_numpy()),
                 "recall_mean": group["recall"].mean(),
                 "recall_std": np.std(group["recall"].to_numpy()),
-                "correct": int(group["correct"].sum()),
+                "correct": int(group["correct_scenario"].sum()),
                 "fp": int(group["fp"].sum()),
                 "entailed_fp": int(group["entailed_fp"].sum()),
             }

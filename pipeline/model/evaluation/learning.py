@@ -45,7 +45,7 @@ from pipeline.model.constraints.task import (
     check_method,
 )
 from pipeline.model.differences import keypoint_differences
-from pipeline.model.evaluation.scoring import Score, closure_of, score
+from pipeline.model.evaluation.scoring import Score, closure_of, score, score_figures
 from pipeline.model.evaluation.truth import Truth
 from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig
 from pipeline.model.mixture import kernel as em_kernel
@@ -184,23 +184,13 @@ class StepResult:
 
     def metrics(self) -> dict[str, Any]:
         """One flat row of plain values (the evaluation table's columns)."""
-        s = self.score
         return {
             "scenario": self.scenario,
             "step": self.step,
             "demo": self.demo,
             "method": self.method,
-            "precision": s.precision,
-            "recall": s.recall,
-            "tp": s.tp,
-            "fp": s.fp,
-            "fn": s.fn,
-            "entailed_fp": len(s.entailed_fps),
-            "ambiguous_hits": len(s.ambiguous_hits),
+            **score_figures(self.score),
             "sttcs": self.sttcs,
-            "subtasks_correct": s.subtasks_correct,
-            "precedences_correct": s.precedences_correct,
-            "correct": s.correct_scenario,
         }
 
 

@@ -40,6 +40,7 @@ __all__ = [
     "closure_of",
     "score",
     "score_dict",
+    "score_figures",
     "truth_closure",
     "truth_relation",
 ]
@@ -292,8 +293,12 @@ def _listed(triples: Iterable[Triple]) -> list[dict[str, str]]:
     return [{"a1": a1, "relation": r, "a2": a2} for a1, r, a2 in triples]
 
 
-def score_dict(result: Score) -> dict[str, Any]:
-    """Return ``result`` as plain JSON values (for ``metrics.json``), in a fixed key order."""
+def score_figures(result: Score) -> dict[str, Any]:
+    """The figures of ``result``, under the keys metrics.json and evaluation tables share.
+
+    >>> score_figures(Score((), (), (), (), (), True, False))["correct_scenario"]
+    False
+    """
     return {
         "precision": result.precision,
         "recall": result.recall,
@@ -305,6 +310,13 @@ def score_dict(result: Score) -> dict[str, Any]:
         "subtasks_correct": result.subtasks_correct,
         "precedences_correct": result.precedences_correct,
         "correct_scenario": result.correct_scenario,
+    }
+
+
+def score_dict(result: Score) -> dict[str, Any]:
+    """Return ``result`` as plain JSON values (``metrics.json``): figures, then STTCs."""
+    return {
+        **score_figures(result),
         "true_positives": _listed(result.true_positives),
         "false_positives": _listed(result.false_positives),
         "false_negatives": _listed(result.false_negatives),

@@ -188,7 +188,7 @@ def _final_scores(table: pa.Table, methods: Sequence[Method]) -> tuple[FinalScor
                 float(rows["precision"].std(ddof=0)),
                 float(rows["recall"].mean()),
                 float(rows["recall"].std(ddof=0)),
-                int(rows["correct"].sum()),
+                int(rows["correct_scenario"].sum()),
             )
         )
     return tuple(scores)

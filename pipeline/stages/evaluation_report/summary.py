@@ -107,7 +107,7 @@ def final_figures(scores: pd.DataFrame) -> pd.DataFrame:
     ...         "method": ["apkm"] * 4,
     ...         "precision": [0.5, 1.0, 1.0, 1.0],
     ...         "recall": [1.0] * 4,
-    ...         "correct": [False, True, True, True],
+    ...         "correct_scenario": [False, True, True, True],
     ...         "fp": [2, 0, 1, 0],
     ...         "entailed_fp": [1, 0, 1, 0],
     ...     }
@@ -153,14 +153,14 @@ def _last_step(scores: pd.DataFrame) -> pd.DataFrame:
     recall, and in correct scenarios (``behind_recall``, ``behind_correct``).
     """
     stats = curve_statistics(scores[scores["step"] == scores["step"].max()])
-    per_step = scores.groupby(["step", "method"])[["recall", "correct"]].agg(
-        {"recall": "mean", "correct": "sum"}
+    per_step = scores.groupby(["step", "method"])[["recall", "correct_scenario"]].agg(
+        {"recall": "mean", "correct_scenario": "sum"}
     )
     best = per_step.groupby("step").transform("max")
     behind = pd.DataFrame(
         {
             "behind_recall": per_step["recall"] < best["recall"] - 1e-12,
-            "behind_correct": per_step["correct"] < best["correct"],
+            "behind_correct": per_step["correct_scenario"] < best["correct_scenario"],
         }
     )
     counts = behind.groupby("method").sum().astype(int).reset_index()
