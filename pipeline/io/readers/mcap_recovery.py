@@ -32,7 +32,12 @@ from mcap.stream_reader import StreamReader
 
 from pipeline.errors import InputError
 from pipeline.io.readers.base import ReadOptions, Recording, library_errors
-from pipeline.io.readers.recovery import Decoder, DefinitionFormat, decompress_prefix
+from pipeline.io.readers.recovery import (
+    Decoder,
+    DefinitionFormat,
+    decompress_prefix,
+    read_within,
+)
 from pipeline.io.records import Record, Truncated
 
 __all__ = ["MCAP_MAGIC", "McapRecoveryReader", "mcap_is_complete", "truncated_storage"]
@@ -82,8 +87,7 @@ def _frames(stream: BinaryIO, start: int, end: int) -> Iterator[_Frame]:
     while end - pos >= _RECORD_HEAD.size:
         opcode, length = _RECORD_HEAD.unpack(stream.read(_RECORD_HEAD.size))
         pos += _RECORD_HEAD.size
-        body = stream.read(min(length, end - pos))
-        pos += len(body)
+        body, pos = read_within(stream, length, pos, end)
         yield _Frame(opcode, body, complete=len(body) == length)
         if len(body) < length:
             return

@@ -17,7 +17,7 @@ import bz2
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Final, Literal
+from typing import TYPE_CHECKING, BinaryIO, Final, Literal
 
 import lz4.frame  # type: ignore[import-untyped]  # lz4 ships no annotations
 import zstandard
@@ -32,12 +32,22 @@ from pipeline.io.records import Record, Rejected, Segment
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
-__all__ = ["Decoder", "DefinitionFormat", "decompress_prefix"]
+__all__ = ["Decoder", "DefinitionFormat", "decompress_prefix", "read_within"]
 
 DefinitionFormat = Literal["msg", "idl", ""]
 """How a recording defines a message type: ``.msg`` text, IDL, or not at all."""
 
 _IDL_SEPARATOR: Final = "=" * 80 + "\n"
+
+
+def read_within(stream: BinaryIO, length: int, pos: int, end: int) -> tuple[bytes, int]:
+    """Read a record's ``length`` bytes at ``pos`` of ``stream``, nothing past ``end``.
+
+    Returns the bytes read, fewer than ``length`` where the file is cut inside the
+    record, and the position after them: a damaged length never makes a huge read.
+    """
+    data = stream.read(min(length, end - pos))
+    return data, pos + len(data)
 
 
 @cache

@@ -23,7 +23,7 @@ from rosbags.typesys.msg import normalize_msgtype
 
 from pipeline.errors import InputError
 from pipeline.io.readers.base import ReadOptions, Recording, library_errors
-from pipeline.io.readers.recovery import Decoder, decompress_prefix
+from pipeline.io.readers.recovery import Decoder, decompress_prefix, read_within
 from pipeline.io.records import Record, Truncated
 
 __all__ = ["ROS1_MAGIC", "Ros1RecoveryReader", "ros1_is_complete"]
@@ -65,8 +65,7 @@ def _frames(stream: BinaryIO, start: int, end: int, path: Path) -> Iterator[_Fra
             return
         (data_length,) = _UINT32.unpack(stream.read(_UINT32.size))
         pos += _UINT32.size
-        data = stream.read(min(data_length, end - pos))
-        pos += len(data)
+        data, pos = read_within(stream, data_length, pos, end)
         yield _Frame(header, data, complete=len(data) == data_length)
         if len(data) < data_length:
             return
