@@ -23,9 +23,10 @@ from pipeline.model.relations.allen import (
     Keypoints,
     PointRelation,
     Relation,
+    check_epsilon,
     point_conditions,
 )
-from pipeline.model.relations.fuzzy import DEFAULT_EPSILON, check_epsilon
+from pipeline.model.relations.fuzzy import DEFAULT_EPSILON
 
 __all__ = ["frequencies", "relation_counts", "relation_counts_of", "symbolic_degrees"]
 

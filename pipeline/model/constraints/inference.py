@@ -45,6 +45,7 @@ from pipeline.model.constraints.task import (
     Method,
     PairDegrees,
     TaskConstraints,
+    check_fraction,
     check_method,
 )
 from pipeline.model.mixture import Mixture
@@ -53,11 +54,12 @@ from pipeline.model.relations.allen import (
     RELATIONS,
     PointRelation,
     Relation,
+    check_epsilon,
     mask,
     necessary_conditions,
     point_conditions,
 )
-from pipeline.model.relations.fuzzy import DEFAULT_EPSILON, allen_degrees_of, check_epsilon
+from pipeline.model.relations.fuzzy import DEFAULT_EPSILON, allen_degrees_of
 from pipeline.model.relations.network import Network
 
 __all__ = [
@@ -73,12 +75,6 @@ __all__ = [
     "select_component",
     "symbolic_constraints",
 ]
-
-
-def _check_fraction(name: str, value: float) -> None:
-    if not 0.0 <= value <= 1.0:  # also rejects NaN
-        msg = f"{name} must be in [0, 1], got {value}"
-        raise ValueError(msg)
 
 
 def pair_degrees(
@@ -115,7 +111,7 @@ def _candidates(degrees: Sequence[PairDegrees], tau: float) -> list[STTC]:
         seen.add(key)
         for r, d in pd.degrees.items():
             if not 0.0 <= d <= 1.0:  # the message only when needed: this runs per step
-                _check_fraction(f"degree of {pd.a1} {r} {pd.a2}", d)
+                check_fraction(f"degree of {pd.a1} {r} {pd.a2}", d)
         values = [pd.degrees.get(r, 0.0) for r in RELATIONS]
         degree = float(max(values))
         if degree >= tau and degree > 0.0:  # a pair without evidence proposes nothing
@@ -193,7 +189,7 @@ class GreedyAssigner:
         Raises:
             ValueError: ``tau`` or a degree is outside [0, 1], or a pair is repeated.
         """
-        _check_fraction("tau", tau)
+        check_fraction("tau", tau)
         candidates = _candidates(degrees, tau)
         nodes = tuple(sorted({a for pd in degrees for a in (pd.a1, pd.a2)}))
         network = self._network

@@ -14,8 +14,7 @@ from typing import Any
 from pipeline.defaults import DEFAULT_EPSILON, DEFAULT_TAU, METHODS, Method
 from pipeline.model.apkm import DurationStats, FitParameters
 from pipeline.model.constraints.subtasks import Merge
-from pipeline.model.relations.allen import KeypointName, Relation
-from pipeline.model.relations.fuzzy import check_epsilon
+from pipeline.model.relations.allen import KeypointName, Relation, check_epsilon
 
 __all__ = [
     "SSTTC",
@@ -25,8 +24,16 @@ __all__ = [
     "Method",
     "PairDegrees",
     "TaskConstraints",
+    "check_fraction",
     "check_method",
 ]
+
+
+def check_fraction(name: str, value: float) -> None:
+    """Raise ValueError unless ``value`` (a degree, or tau) is in [0, 1] (NaN is not)."""
+    if not 0.0 <= value <= 1.0:  # also rejects NaN
+        msg = f"{name} must be in [0, 1], got {value}"
+        raise ValueError(msg)
 
 
 def check_method(method: str) -> None:
@@ -63,9 +70,7 @@ class InferParameters:
 
     def __post_init__(self) -> None:
         """Reject what no inference could use (tau first, as inference always checked)."""
-        if not 0.0 <= self.tau <= 1.0:  # also rejects NaN
-            msg = f"tau must be in [0, 1], got {self.tau}"
-            raise ValueError(msg)
+        check_fraction("tau", self.tau)
         check_epsilon(self.epsilon)
         check_method(self.method)
 

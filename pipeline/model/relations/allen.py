@@ -28,6 +28,7 @@ __all__ = [
     "Keypoints",
     "PointRelation",
     "Relation",
+    "check_epsilon",
     "classify",
     "compose",
     "compose_masks",
@@ -194,6 +195,18 @@ def necessary_conditions(r: Relation) -> tuple[Keypoints, ...]:
     return _ROWS[_check(r)][1]
 
 
+def check_epsilon(eps: float) -> None:
+    """Raise ValueError unless the equality margin ``eps`` is >= 0 (NaN is not).
+
+    The one rule every use of the margin shares: point relations, degrees, inference.
+
+    >>> check_epsilon(0.0)
+    """
+    if not eps >= 0.0:  # also rejects NaN
+        msg = f"equality margin eps must be >= 0, got {eps}"
+        raise ValueError(msg)
+
+
 def point_relation(d: float, eps: float) -> PointRelation:
     """Return the time point relation of a difference ``d = t1 - t2`` (paper, Table I).
 
@@ -206,9 +219,7 @@ def point_relation(d: float, eps: float) -> PointRelation:
     Raises:
         ValueError: ``d`` is NaN, or ``eps`` is negative or NaN.
     """
-    if not eps >= 0.0:
-        msg = f"equality margin eps must be >= 0, got {eps}"
-        raise ValueError(msg)
+    check_epsilon(eps)
     if math.isnan(d):
         msg = "time point difference is NaN"
         raise ValueError(msg)

@@ -76,6 +76,7 @@ from pipeline.model.relations.allen import (
     Keypoints,
     PointRelation,
     Relation,
+    check_epsilon,
     converse,
     mirror,
     point_conditions,
@@ -86,7 +87,6 @@ __all__ = [
     "DEFAULT_EPSILON",
     "allen_degrees",
     "allen_degrees_of",
-    "check_epsilon",
     "point_degrees",
 ]
 
@@ -94,16 +94,6 @@ __all__ = [
 # RELATIONS lists the seven the paper defines directly first, then their converses.
 BASE_RELATIONS: Final[tuple[Relation, ...]] = RELATIONS[:7]
 """The relations the paper defines directly; the other six are their converses."""
-
-
-def check_epsilon(eps: float) -> None:
-    """Raise ValueError unless the equality margin ``eps`` (s) is >= 0 (NaN is not).
-
-    >>> check_epsilon(0.0)
-    """
-    if not eps >= 0.0:  # also rejects NaN
-        msg = f"equality margin eps must be >= 0 seconds, got {eps}"
-        raise ValueError(msg)
 
 
 def counted_margin(eps: float, resolution: float = 0.0) -> float:
