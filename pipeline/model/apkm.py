@@ -90,8 +90,9 @@ class DurationStats:
     """Durations (s) of one action's observations, and where and when it was observed.
 
     ``start`` is the mean start (s) from the first start of its demonstration and
-    ``hands`` counts the observations per hand: the planner (:mod:`pipeline.model.planning.plan`)
-    puts the action on the hand that did it most and orders a hand's actions by them.
+    ``hands`` counts the observations per hand: the planner
+    (:mod:`pipeline.model.planning.synchronise`) puts the action on the hand that did it
+    most and orders a hand's actions by them.
     Both are ``None`` / empty in models fitted before they were recorded.
     """
 

@@ -2,7 +2,7 @@
 
 Two planners need them: the exhaustive one of ``ttm-pipe synth``
 (:mod:`pipeline.model.synthesis.executions`) enumerates every order, the timed bimanual
-one (:mod:`pipeline.model.planning.plan`) takes the first that meets its targets best.
+one (:mod:`pipeline.model.planning.synchronise`) takes the first that meets its targets best.
 One action per hand at a time makes an order a chain of bounds: doing an action next
 puts its end before the start of everything the hand has left.
 """
