@@ -311,3 +311,35 @@ def test_warm_bics_are_each_ns_bic_on_the_grown_set(compiled: bool) -> None:
                     len(x),
                 )
                 assert f.bic[k - 1] == pytest.approx(bic(x, mixture), rel=1e-8, abs=1e-7)
+
+
+def _dispatcher_interrupted(*_: object) -> None:
+    """What numba's dispatcher does when Ctrl-C lands in compiled code: CPython finds the
+    KeyboardInterrupt pending as the call returns and raises a SystemError from it."""
+    error = SystemError("CPUDispatcher(<function lloyd>) returned a result with an exception set")
+    raise error from KeyboardInterrupt()
+
+
+def _lloyd_with(monkeypatch: pytest.MonkeyPatch, kernel: object) -> None:
+    monkeypatch.setattr(em_kernel, "_compiled", lambda: {"lloyd": kernel})
+    zeros = np.zeros((1, 2))
+    em_kernel.lloyd(zeros, np.array([2]), (zeros, zeros), np.array([[0, 2]]), 5)
+
+
+def test_a_ctrl_c_inside_a_compiled_kernel_stays_an_interrupt(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # The command then stops with status 130 and its hint, not an internal error.
+    with pytest.raises(KeyboardInterrupt):
+        _lloyd_with(monkeypatch, _dispatcher_interrupted)
+
+
+def test_another_system_error_of_a_kernel_is_not_taken_for_an_interrupt(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    def broken(*_: object) -> None:
+        msg = "a bug in a kernel"
+        raise SystemError(msg)
+
+    with pytest.raises(SystemError, match="a bug in a kernel"):
+        _lloyd_with(monkeypatch, broken)

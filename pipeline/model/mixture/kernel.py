@@ -57,6 +57,21 @@ def _compiled() -> dict[str, Any]:
     return _kernels
 
 
+def _run(name: str, *args: Any) -> Any:  # noqa: ANN401 - each kernel returns its own arrays
+    """Call kernel ``name``; a Ctrl-C that lands in compiled code stays a KeyboardInterrupt.
+
+    Python's signal handler raises while numba's dispatcher returns, and CPython then
+    wraps the pending KeyboardInterrupt in a SystemError ("returned a result with an
+    exception set"); the command must see the interrupt itself, to stop cleanly.
+    """
+    try:
+        return _compiled()[name](*args)
+    except SystemError as err:
+        if isinstance(err.__cause__, KeyboardInterrupt):
+            raise err.__cause__ from None
+        raise
+
+
 def em(  # noqa: PLR0913, PLR0917 - the arrays of a batch, and EM's three parameters
     values: FloatArray,
     counts: FloatArray,
@@ -89,7 +104,8 @@ def em(  # noqa: PLR0913, PLR0917 - the arrays of a batch, and EM's three parame
         The final parameters, their log-likelihoods (-inf for the starts that lost
         the race) and whether EM converged, each per model.
     """
-    w, m, v, log_l, converged = _compiled()["em"](
+    w, m, v, log_l, converged = _run(
+        "em",
         values,
         counts,
         distinct.astype(np.intp),
@@ -112,7 +128,8 @@ def log_likelihoods(
     params: tuple[FloatArray, FloatArray, FloatArray],
 ) -> FloatArray:
     """(M,) the log-likelihood of each model (each (M, k)) on its set ``rows``."""
-    result: FloatArray = _compiled()["log_likelihoods"](
+    result: FloatArray = _run(
+        "log_likelihoods",
         values,
         counts,
         distinct.astype(np.intp),
@@ -143,7 +160,8 @@ def partitions(
         ``max_k``, the k + 1 boundaries (in distinct values) of each set's best
         partition into k runs, in the first k + 1 columns.
     """
-    found: IntArray = _compiled()["partitions"](
+    found: IntArray = _run(
+        "partitions",
         np.ascontiguousarray(atoms, dtype=np.intp),
         *(np.ascontiguousarray(p, dtype=np.float64) for p in prefix),
         np.ascontiguousarray(last, dtype=np.intp),
@@ -169,7 +187,8 @@ def lloyd(
         bounds: (M, k + 1) the starting run boundaries.
         max_iter: Iterations at most.
     """
-    moved: IntArray = _compiled()["lloyd"](
+    moved: IntArray = _run(
+        "lloyd",
         np.ascontiguousarray(values, dtype=np.float64),
         np.ascontiguousarray(distinct, dtype=np.intp),
         *(np.ascontiguousarray(p, dtype=np.float64) for p in prefix),
