@@ -92,6 +92,7 @@ class FitOptions:
         raise_first(
             learning_checks(
                 min_std=self.min_std,
+                seed=self.seed,
                 fitter=self.fitter,
                 fitters=FITTERS,
                 max_components=self.max_components,

@@ -140,6 +140,18 @@ def test_fit_rejects_fewer_than_one_job_before_it_reads(
     assert not out.exists()
 
 
+@pytest.mark.parametrize("fitter", ["batched", "sklearn"])
+def test_fit_rejects_a_negative_seed_with_either_fitter(
+    cli: Cli, keypoints: Path, tmp_path: Path, fitter: str
+) -> None:
+    # scikit-learn refused it mid-fit, with a traceback and status 1.
+    out = tmp_path / "apkm.json"
+    result = cli("fit", keypoints, "-o", out, "--seed", "-1", "--fitter", fitter)
+    assert result.exit_code == 2
+    assert error_line(result) == "error: --seed must be >= 0, got -1"
+    assert not out.exists()
+
+
 def test_fit_names_a_scheduler_it_cannot_reach(cli: Cli, keypoints: Path, tmp_path: Path) -> None:
     out = tmp_path / "apkm.json"
     line = error_line(cli("fit", keypoints, "-o", out, "--scheduler", "no-port-here"))
