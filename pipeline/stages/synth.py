@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Final, get_args
 
-from pipeline.defaults import RecordingFormat
+from pipeline.defaults import DEFAULT_EPSILON, RecordingFormat
 from pipeline.errors import InfeasibleError, InputError, SpecError, UsageError
 from pipeline.io import writers
 from pipeline.io.atomic import atomic_directory, atomic_output
@@ -24,7 +24,7 @@ from pipeline.io.taskspec import read_task_spec
 from pipeline.io.truth import write_truth
 from pipeline.limits import MAX_SYNTH_DEMOS
 from pipeline.model.actions import Observation
-from pipeline.model.evaluation.truth import Truth
+from pipeline.model.evaluation.truth import COMMON, Truth
 from pipeline.model.synthesis.executions import (
     Demonstration,
     enumerate_executions,
@@ -61,8 +61,8 @@ class SynthOptions:
     format: RecordingFormat = "mcap"
     topic: str = DEFAULT_TOPIC
     truth_samples: int = 500
-    epsilon: float = 0.1
-    threshold: float = 0.8
+    epsilon: float = DEFAULT_EPSILON
+    threshold: float = COMMON
 
 
 @dataclass(frozen=True, slots=True)

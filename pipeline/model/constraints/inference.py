@@ -303,7 +303,7 @@ def find_ssttcs(
 
 
 Assign = Callable[[Sequence[PairDegrees], float], tuple[tuple[STTC, ...], tuple[Dropped, ...]]]
-"""Chooses the STTCs of a pair's degrees: :func:`assign_sttcs`, or a :class:`GreedyAssigner`'s
+"""Chooses the STTCs of the pairs' degrees: :func:`assign_sttcs`, or a :class:`GreedyAssigner`'s
 ``assign``, which reuses the last call's work."""
 
 

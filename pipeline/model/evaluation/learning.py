@@ -42,6 +42,7 @@ from pipeline.model.constraints.task import (
     Method,
     PairDegrees,
     TaskConstraints,
+    check_fraction,
     check_method,
 )
 from pipeline.model.differences import keypoint_differences
@@ -50,7 +51,7 @@ from pipeline.model.evaluation.truth import Truth
 from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig
 from pipeline.model.mixture import kernel as em_kernel
 from pipeline.model.mixture.batched import SweepFits, fit_sweeps
-from pipeline.model.relations.allen import KEYPOINTS, RELATIONS, Keypoints, Relation
+from pipeline.model.relations.allen import KEYPOINTS, RELATIONS, Keypoints, Relation, check_epsilon
 from pipeline.model.relations.fuzzy import DEFAULT_EPSILON, allen_degrees_of
 
 __all__ = [
@@ -154,7 +155,8 @@ class LearningConfig:
 
     def __post_init__(self) -> None:
         """Reject parameters no step could use."""
-        InferParameters(self.epsilon, self.tau)  # checks both, as inference does
+        check_epsilon(self.epsilon)
+        check_fraction("tau", self.tau)
         if not self.methods:
             msg = f"methods must be some of {', '.join(METHODS)}, got none"
             raise ValueError(msg)

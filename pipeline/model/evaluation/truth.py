@@ -28,9 +28,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Final, Literal
 
+from pipeline.defaults import DEFAULT_EPSILON
 from pipeline.model.relations.allen import Relation, converse
 
 __all__ = [
+    "COMMON",
     "IDENTIFIABLE",
     "Ambiguous",
     "AmbiguousKind",
@@ -43,6 +45,9 @@ __all__ = [
 IDENTIFIABLE: Final = 0.95
 """Least share of the sampled (noisy) observation pairs a true relation must hold in to
 be required of a learner."""
+COMMON: Final = 0.8
+"""Least share of a pair's commonest relation that makes it ambiguous (``common``),
+and of pairs not ordered apart that makes two subtasks' link optional."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,8 +92,8 @@ class TruthParameters:
             probability), by the names of the spec's ``noise`` table.
     """
 
-    epsilon: float = 0.1
-    threshold: float = 0.8
+    epsilon: float = DEFAULT_EPSILON
+    threshold: float = COMMON
     identifiable: float = IDENTIFIABLE
     samples: int = 0
     noise: Mapping[str, float] = field(default_factory=dict)

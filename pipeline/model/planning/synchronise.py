@@ -47,7 +47,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 from itertools import pairwise
-from typing import Final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -75,10 +74,9 @@ from pipeline.model.planning.stn import (
     point_bound,
 )
 from pipeline.model.relations.allen import KEYPOINTS_BY_NAME, classify, point_conditions
+from pipeline.model.timebase import NS_DECIMALS
 
 __all__ = ["plan_task"]
-
-_NS_DECIMALS: Final = 9
 
 
 def _check(model: TaskConstraints, selection: Sequence[str], config: PlanConfig) -> None:
@@ -207,7 +205,7 @@ def plan_task(
             error = error or err
             continue
         times, _ = best_timing(ordered, lp, bands=bands, earliest=True)
-        times = times.round(_NS_DECIMALS) + 0.0  # + 0.0: no -0.0 in the artefact
+        times = times.round(NS_DECIMALS) + 0.0  # + 0.0: no -0.0 in the artefact
         deviations = np.abs(np.array([times[j] - times[i] - v for i, j, v, _ in lp]))
         weights = np.array([w for *_, w in lp])
         excess = float(weights @ np.maximum(deviations - bands, 0.0))

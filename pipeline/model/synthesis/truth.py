@@ -17,11 +17,13 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeline.defaults import DEFAULT_EPSILON
 from pipeline.errors import SpecError
 from pipeline.model.constraints.baseline import relation_counts
 from pipeline.model.constraints.subtasks import find_partition, subtask_precedences
 from pipeline.model.differences import keypoint_differences
 from pipeline.model.evaluation.truth import (
+    COMMON,
     IDENTIFIABLE,
     Ambiguous,
     Truth,
@@ -233,8 +235,8 @@ def task_truth(  # noqa: PLR0913 - the three thresholds, by keyword
     executions: Sequence[Execution],
     sample: Sequence[Demonstration],
     *,
-    epsilon: float = 0.1,
-    threshold: float = 0.8,
+    epsilon: float = DEFAULT_EPSILON,
+    threshold: float = COMMON,
     identifiable: float = IDENTIFIABLE,
 ) -> Truth:
     """Compute the ground truth of ``spec`` from its executions and a sample of demos.
