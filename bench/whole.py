@@ -191,11 +191,13 @@ def first_demos(source: Path, demos: int, path: Path) -> int:
 
 # What any Python command that reads the table pays before fitting anything: the
 # interpreter, typer, numpy and pyarrow imported, the table read. The scikit-learn
-# loop's time over this is the ratio no fitter, however fast, could beat here.
+# loop's time over this is the ratio no fitter, however fast, could beat here. The
+# table is read through ParquetFile, as fit reads it: pq.read_table goes through
+# pyarrow.dataset, which imports pandas (0.27 s, more than the rest of the floor).
 FLOOR_READ: Final = """
 import sys
 import typer, numpy, pyarrow.parquet as pq
-pq.read_table(sys.argv[1])
+pq.ParquetFile(sys.argv[1]).read()
 """
 
 

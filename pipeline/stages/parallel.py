@@ -19,7 +19,7 @@ import multiprocessing
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from typing import Final, TypeVar
+from typing import Final, TypeVar, cast
 
 from threadpoolctl import threadpool_limits
 
@@ -59,18 +59,34 @@ def _checked(jobs: int | None) -> int:
     return jobs
 
 
-def _one_thread_each() -> None:
-    """Initialise a worker process: its BLAS and OpenMP thread pools get one thread.
+def _start_worker(function: Callable[..., object]) -> None:
+    """Initialise a worker process: one BLAS and OpenMP thread, and the function it runs.
 
     By default each library starts a thread per core, so N workers would run N x cores
     threads on the cores: oversubscribed, they take turns and evict each other's caches,
     and the parallel fit gets slower than the serial one. threadpoolctl caps the
     libraries loaded already (numpy's BLAS comes with the pickled function's imports);
     the variables cap those that load later.
+
+    The function arrives here once per worker, not with every item: a learning
+    scenario's function carries the whole prepared dataset (4 MB of arrays for the motor
+    benchmark, 0.2 s to pickle in the main process and 0.1 s to unpickle), which sent with
+    each of 100 scenarios cost the main process a core's worth of pickling for half a
+    minute, on a machine whose cores the workers need.
     """
     for name in _THREAD_VARIABLES:
         os.environ[name] = "1"
     threadpool_limits(1)  # type: ignore[no-untyped-call] # threadpoolctl has no annotations
+    _worker_function.append(function)
+
+
+# The function of this worker process (_start_worker), called by _call for each item.
+_worker_function: list[Callable[..., object]] = []
+
+
+def _call(item: object) -> object:
+    """Run this worker's function on ``item``."""
+    return _worker_function[0](item)
 
 
 def _here(
@@ -100,13 +116,14 @@ def _in_processes(
     with ProcessPoolExecutor(
         max_workers=workers,
         mp_context=multiprocessing.get_context("spawn"),
-        initializer=_one_thread_each,
+        initializer=_start_worker,
+        initargs=(function,),
     ) as pool:
-        futures = {pool.submit(function, item): index for index, item in enumerate(items)}
+        futures = {pool.submit(_call, item): index for index, item in enumerate(items)}
         try:
             for future in as_completed(futures):
                 index = futures[future]
-                results[index] = future.result()  # a worker's exception is raised here
+                results[index] = cast("R", future.result())  # a worker's exception too
                 if on_result is not None:
                     on_result(index, results[index])
         except BaseException:

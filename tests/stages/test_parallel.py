@@ -8,6 +8,7 @@ two to start, so each test here starts at most one.
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 import time
@@ -32,6 +33,21 @@ def square_and_pid(n: int) -> tuple[int, int]:
     """
     time.sleep(0.01 * (len(ITEMS) - n))
     return n * n, os.getpid()
+
+
+class Pickled:
+    """A payload that counts how often this process pickles it."""
+
+    times = 0
+
+    def __reduce__(self) -> tuple[type[Pickled], tuple[()]]:
+        Pickled.times += 1
+        return Pickled, ()
+
+
+def square_with(_payload: Pickled, n: int) -> tuple[int, int]:
+    """:func:`square_and_pid`, bound to a payload as a scenario's data is."""
+    return square_and_pid(n)
 
 
 def touch_or_fail(path: Path) -> None:
@@ -69,6 +85,14 @@ def test_two_jobs_give_the_results_of_one_in_item_order_from_two_workers() -> No
     # Each result was reported once, with its index, as it arrived (in any order).
     assert len(arrived) == len(ITEMS)
     assert sorted(arrived) == list(enumerate(results))
+
+
+def test_the_function_goes_to_each_worker_once_not_with_every_item() -> None:
+    # A learning scenario's function carries the whole prepared dataset.
+    Pickled.times = 0
+    results = run_parallel(functools.partial(square_with, Pickled()), ITEMS, jobs=2)
+    assert [square for square, _ in results] == SQUARES
+    assert Pickled.times == 2  # once per worker, not 8 times
 
 
 def test_a_single_item_runs_in_this_process_whatever_the_jobs() -> None:
