@@ -1,7 +1,8 @@
 """What the benchmark measures with: a stopwatch and timed stand-ins for the library's calls.
 
 The learner's parts are timed where it calls them: :func:`instrumented` binds the names
-:mod:`pipeline.model.evaluation.learning` calls (``fit_sweeps``, ``allen_degrees_of``, the
+:mod:`pipeline.model.evaluation.learning` calls (``fit_sweep_table``,
+``allen_degrees_of_components``, the
 ``GreedyAssigner`` it makes per method) and inference's ``find_subtasks`` to timed
 wrappers of the same functions for the length of a block, so that the library's own
 code path runs, unchanged, and the bench reads the seconds off. The fit of (a) is timed through
@@ -27,9 +28,9 @@ from pipeline.model.constraints import inference
 from pipeline.model.constraints.inference import DEFAULT_TAU, GreedyAssigner, find_subtasks
 from pipeline.model.constraints.task import STTC, Dropped, PairDegrees
 from pipeline.model.evaluation import learning
-from pipeline.model.mixture import Mixture, MixtureConfig
-from pipeline.model.mixture.batched import SweepFits, fit_sweeps
-from pipeline.model.relations.fuzzy import allen_degrees_of
+from pipeline.model.mixture import MixtureConfig
+from pipeline.model.mixture.batched import MixtureTable, SweepFits, fit_sweep_table
+from pipeline.model.relations.fuzzy import allen_degrees_of_components
 
 __all__ = ["Stopwatch", "TimedMap", "instrumented", "patched", "peak_kib", "plan_of"]
 
@@ -104,7 +105,7 @@ def patched(module: ModuleType, **replacements: Callable[..., object]) -> Iterat
 
 
 def plan_of(before: SweepFits | None, after: SweepFits | None) -> str:
-    """How :func:`~pipeline.model.mixture.batched.fit_sweeps` fitted a set, from its fits.
+    """How :func:`~pipeline.model.mixture.batched.fit_sweep_table` fitted a set, from its fits.
 
     ``before`` is what the set's fit started from (``None``: no warm start), ``after``
     what it returned (``None``: a set of one value, which needs no EM).
@@ -123,7 +124,7 @@ def instrumented(watch: Stopwatch, plans: Counter[str]) -> Iterator[None]:
     """Time the calls a :class:`~pipeline.model.evaluation.learning.Learner` makes, for the block.
 
     The labels are ``fit``, ``degrees``, ``assign`` and ``subtasks``; ``plans`` counts
-    how each set given to ``fit_sweeps`` was fitted (:func:`plan_of`).
+    how each set given to ``fit_sweep_table`` was fitted (:func:`plan_of`).
     """
 
     def fit(
@@ -132,9 +133,9 @@ def instrumented(watch: Stopwatch, plans: Counter[str]) -> Iterator[None]:
         previous: Sequence[SweepFits | None] | None = None,
         *,
         compiled: bool = False,
-    ) -> tuple[list[Mixture], list[SweepFits | None]]:
+    ) -> tuple[MixtureTable, list[SweepFits | None]]:
         with watch.timing("fit"):
-            found = fit_sweeps(sets, config, previous, compiled=compiled)
+            found = fit_sweep_table(sets, config, previous, compiled=compiled)
         before = previous if previous is not None else [None] * len(sets)
         plans.update(plan_of(b, a) for b, a in zip(before, found[1], strict=True))
         return found
@@ -152,8 +153,8 @@ def instrumented(watch: Stopwatch, plans: Counter[str]) -> Iterator[None]:
     with (
         patched(
             learning,
-            fit_sweeps=fit,
-            allen_degrees_of=watch.wrap("degrees", allen_degrees_of),
+            fit_sweep_table=fit,
+            allen_degrees_of_components=watch.wrap("degrees", allen_degrees_of_components),
             GreedyAssigner=TimedAssigner,
         ),
         patched(inference, find_subtasks=watch.wrap("subtasks", find_subtasks)),

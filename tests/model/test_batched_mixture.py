@@ -14,7 +14,13 @@ from pipeline.io.keypoints import read_keypoints
 from pipeline.model.differences import keypoint_differences
 from pipeline.model.mixture import Mixture, MixtureConfig, bic, fit_mixture
 from pipeline.model.mixture import kernel as em_kernel
-from pipeline.model.mixture.batched import fit_mixture_batched, fit_mixtures, fit_sweeps
+from pipeline.model.mixture.batched import (
+    MixtureTable,
+    fit_mixture_batched,
+    fit_mixtures,
+    fit_sweep_table,
+    fit_sweeps,
+)
 from pipeline.model.relations.allen import KEYPOINTS
 from pipeline.model.relations.fuzzy import point_degrees
 from pipeline.model.timebase import NS_PER_S
@@ -252,6 +258,21 @@ def test_a_config_without_a_floor_is_rejected() -> None:
 
 def test_no_sets_give_no_mixtures() -> None:
     assert fit_mixtures([]) == []
+
+
+def test_a_mixture_table_holds_each_set_s_mixture_as_fit_sweeps_gives_it() -> None:
+    rng = np.random.default_rng(3)
+    sets = [np.round(rng.normal(0, 1, n) * 30) / 30 for n in (1, 5, 40, 200)] + [np.ones(4)]
+    mixtures, _ = fit_sweeps(sets)
+    table, _ = fit_sweep_table(sets)
+    assert table.k.tolist() == [m.components for m in mixtures]
+    for row, m in enumerate(mixtures):
+        # From the fitter's table and from the mixtures alike (the reference fitter's path).
+        for again in (table.mixture(row), MixtureTable.of(mixtures, 10).mixture(row)):
+            assert again.weights.tobytes() == m.weights.tobytes()
+            assert again.means.tobytes() == m.means.tobytes()
+            assert again.stds.tobytes() == m.stds.tobytes()
+            assert (again.n, again.bic, again.converged) == (m.n, m.bic, m.converged)
 
 
 @pytest.mark.parametrize(

@@ -13,8 +13,16 @@ from scipy.stats import truncnorm
 from pipeline.model.apkm import PairModel, fit_apkm
 from pipeline.model.constraints.baseline import frequencies, relation_counts
 from pipeline.model.mixture import Mixture
+from pipeline.model.mixture.batched import MixtureTable
 from pipeline.model.relations.allen import KEYPOINTS, RELATIONS, Keypoints, PointRelation, Relation
-from pipeline.model.relations.fuzzy import allen_degrees, counted_margin, point_degrees
+from pipeline.model.relations.fuzzy import (
+    Components,
+    allen_degrees,
+    allen_degrees_of,
+    allen_degrees_of_components,
+    counted_margin,
+    point_degrees,
+)
 
 B: PointRelation = "before"
 E: PointRelation = "equals"
@@ -303,3 +311,27 @@ def test_a_component_on_the_last_frame_inside_the_margin_counts_as_equal() -> No
     on_grid = point_degrees(m, 0.1, resolution=1 / 30)
     assert on_grid["before"] == pytest.approx(phi(-0.5), abs=1e-12)
     assert point_degrees(m, 0.1)["before"] == pytest.approx(0.5, abs=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.lists(components_strategy, min_size=4, max_size=4), min_size=1, max_size=5))
+def test_degrees_of_a_mixture_table_are_those_of_the_pair_models_to_the_last_bit(
+    pairs: list[list[list[tuple[float, float, float]]]],
+) -> None:
+    # The learner's path (one (4P, K) table, no objects) against the pair models'.
+    models: list[PairModel] = []
+    mixtures: list[Mixture] = []
+    for sets in pairs:
+        four = {}
+        for k, raw in zip(KEYPOINTS, sets, strict=True):
+            total = sum(w for w, _, _ in raw)
+            four[k] = mixture(*[(w / total, mu, sd) for w, mu, sd in raw])
+        models.append(pair_of(four))
+        mixtures.extend(four[k] for k in KEYPOINTS)
+    table = MixtureTable.of(mixtures, max(m.components for m in mixtures) + 1)
+    support = np.array([p.support[k] for p in models for k in KEYPOINTS])
+    components = Components.of_table(table.weights, table.means, table.stds, table.k)
+    for resolution in (0.0, 1 / 30):
+        expected = allen_degrees_of(models, 0.1, resolution)
+        got = allen_degrees_of_components(components, support, 0.1, resolution)
+        assert got.tobytes() == expected.tobytes()

@@ -101,7 +101,7 @@ def test_warm_fits_are_no_worse_than_scikit_learn_on_most_sets(prepared: Prepare
     learner = Learner(prepared, LearningConfig(methods=("apkm",)))
     for index in scenario_order(30, 30, seed=0, scenario=1):
         learner.add(index)
-    pairs = sorted(learner._mixtures)  # noqa: SLF001 - the fits the learner kept
+    pairs = sorted(learner._mixtures)  # noqa: SLF001 - the pairs the learner fitted
     sets = [learner._samples(p)[k] for p in pairs for k in KEYPOINTS]  # noqa: SLF001
     warm = [learner.mixtures(*p)[k] for p in pairs for k in KEYPOINTS]
     reference = fit_each(sets, MixtureConfig())

@@ -34,7 +34,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.defaults import METHODS
-from pipeline.model.apkm import PairModel
 from pipeline.model.constraints.baseline import frequencies, relation_counts_of
 from pipeline.model.constraints.inference import DEFAULT_TAU, GreedyAssigner, symbolic_constraints
 from pipeline.model.constraints.task import (
@@ -50,9 +49,13 @@ from pipeline.model.evaluation.scoring import Score, closure_of, score, score_fi
 from pipeline.model.evaluation.truth import Truth
 from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig
 from pipeline.model.mixture import kernel as em_kernel
-from pipeline.model.mixture.batched import SweepFits, fit_sweeps
+from pipeline.model.mixture.batched import MixtureTable, SweepFits, fit_sweep_table
 from pipeline.model.relations.allen import KEYPOINTS, RELATIONS, Keypoints, Relation, check_epsilon
-from pipeline.model.relations.fuzzy import DEFAULT_EPSILON, allen_degrees_of
+from pipeline.model.relations.fuzzy import (
+    DEFAULT_EPSILON,
+    Components,
+    allen_degrees_of_components,
+)
 
 __all__ = [
     "METHODS",
@@ -212,7 +215,7 @@ class Learner:
         self.config = config or LearningConfig()
         self.actions: set[str] = set()
         self._blocks: dict[Pair, list[NDArray[np.float64]]] = {}
-        self._mixtures: dict[Pair, list[Mixture]] = {}
+        self._mixtures: dict[Pair, tuple[MixtureTable, int]] = {}  # its 4 rows' first
         self._fits: dict[Pair, list[SweepFits | None]] = {}
         self._counts: dict[Pair, NDArray[np.int64]] = {}  # crisp relations, per pair
         self._support: dict[Pair, tuple[FloatArray, FloatArray]] = {}  # (4,) least, greatest
@@ -231,9 +234,12 @@ class Learner:
             self._blocks.setdefault(pair, []).append(block[pair])
         samples = {pair: self._samples(pair) for pair in grown}
         if "apkm" in self._degrees and grown:
-            self._fit(grown, samples)
-            models = [self._model(p, samples[p], block[p]) for p in grown]
-            rows = allen_degrees_of(models, self.config.epsilon, self.config.resolution)
+            table = self._fit(grown, samples)
+            components = Components.of_table(table.weights, table.means, table.stds, table.k)
+            support = self._grown_support(grown, block)
+            rows = allen_degrees_of_components(
+                components, support, self.config.epsilon, self.config.resolution
+            )
             for pair, row in zip(grown, rows.tolist(), strict=True):
                 self._degrees["apkm"][pair] = dict(zip(RELATIONS, row, strict=True))
         if "symbolic" in self._degrees and grown:
@@ -243,18 +249,24 @@ class Learner:
                 self._counts[pair] = counts
                 self._degrees["symbolic"][pair] = frequencies(counts)
 
-    def _model(
-        self, pair: Pair, samples: Mapping[Keypoints, NDArray[np.float64]], added: FloatArray
-    ) -> PairModel:
-        """The pair's model now; its support grows by the range of the ``added`` rows."""
-        low, high = added.min(axis=1), added.max(axis=1)
-        if pair in self._support:
-            before = self._support[pair]
-            low, high = np.minimum(low, before[0]), np.maximum(high, before[1])
-        self._support[pair] = (low, high)
-        support = dict(zip(KEYPOINTS, zip(low.tolist(), high.tolist(), strict=True), strict=True))
-        n = len(samples["ss"])
-        return PairModel(*pair, samples, self.mixtures(*pair), n, support)
+    def _grown_support(
+        self, grown: Sequence[Pair], block: Mapping[Pair, FloatArray]
+    ) -> FloatArray:
+        """(4P, 2) the least and greatest difference of each set of ``grown`` now.
+
+        Each pair's range grows by the range of its rows ``block`` added.
+        """
+        lows, highs = [], []
+        for pair in grown:
+            added = block[pair]
+            low, high = added.min(axis=1), added.max(axis=1)
+            if pair in self._support:
+                before = self._support[pair]
+                low, high = np.minimum(low, before[0]), np.maximum(high, before[1])
+            self._support[pair] = (low, high)
+            lows.append(low)
+            highs.append(high)
+        return np.stack([np.concatenate(lows), np.concatenate(highs)], axis=1)
 
     def _samples(self, pair: Pair) -> dict[Keypoints, NDArray[np.float64]]:
         blocks = self._blocks[pair]
@@ -266,23 +278,26 @@ class Learner:
         self,
         grown: Sequence[Pair],
         samples: Mapping[Pair, Mapping[Keypoints, NDArray[np.float64]]],
-    ) -> None:
+    ) -> MixtureTable:
+        """Fit the sets of ``grown``; their mixtures, pair after pair, in KEYPOINTS order."""
         sets = [samples[pair][k] for pair in grown for k in KEYPOINTS]
         config = self.config
         if config.fitter is not None:
             fitted = config.fitter(sets, config.mixture)
+            table = MixtureTable.of(fitted, config.mixture.max_components)
             fits: list[SweepFits | None] = [None] * len(sets)
         else:
             previous = [f for pair in grown for f in self._fits.get(pair, [None] * 4)]
-            fitted, fits = fit_sweeps(
+            table, fits = fit_sweep_table(
                 sets,
                 config.mixture,
                 previous if config.warm_start else None,
                 compiled=em_kernel.available(),
             )
         for i, pair in enumerate(grown):
-            self._mixtures[pair] = fitted[4 * i : 4 * i + 4]
+            self._mixtures[pair] = (table, 4 * i)
             self._fits[pair] = fits[4 * i : 4 * i + 4]
+        return table
 
     def degrees(self, method: Method) -> Mapping[Pair, Mapping[Relation, float]]:
         """(a1, a2) with a1 < a2 -> its degrees under ``method`` now."""
@@ -290,7 +305,8 @@ class Learner:
 
     def mixtures(self, a1: str, a2: str) -> dict[Keypoints, Mixture]:
         """The GMMs of the pair (a1 < a2) so far (APKM method only)."""
-        return dict(zip(KEYPOINTS, self._mixtures[a1, a2], strict=True))
+        table, first = self._mixtures[a1, a2]
+        return {k: table.mixture(first + i) for i, k in enumerate(KEYPOINTS)}
 
     def constraints(self, method: Method) -> TaskConstraints:
         """The STTCs, subtasks and precedences ``method`` infers now (no SSTTCs)."""

@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Final, Literal
 
 import numpy as np
@@ -72,20 +73,98 @@ from pipeline.model.mixture.sweeps import (
     _FitTable,
 )
 
-__all__ = ["SweepFits", "fit_mixture_batched", "fit_mixtures", "fit_sweeps"]
+__all__ = [
+    "MixtureTable",
+    "SweepFits",
+    "fit_mixture_batched",
+    "fit_mixtures",
+    "fit_sweep_table",
+    "fit_sweeps",
+]
 
 
 # The best N of a cold fit goes on until EM gains less than this times tol (see _polish).
 _POLISH: Final = 1e-3
 
 
+@dataclass(frozen=True, slots=True)
+class MixtureTable:
+    """The chosen mixture of each of S sets, as arrays (what :func:`fit_sweep_table` returns).
+
+    Attributes:
+        weights, means, stds: (S, K) for K = ``max_components``: set s's ``k[s]``
+            components, sorted by mean, in its first ``k[s]`` columns (seconds); the
+            columns beyond hold no component.
+        k: (S,) the number of components.
+        n: (S,) the number of samples.
+        bic: (S, K) the BIC of each N tried, +inf beyond.
+        tried: (S,) the largest N tried.
+        converged: (S,) whether EM converged for the chosen N.
+    """
+
+    weights: FloatArray
+    means: FloatArray
+    stds: FloatArray
+    k: NDArray[np.intp]
+    n: NDArray[np.intp]
+    bic: FloatArray
+    tried: NDArray[np.intp]
+    converged: NDArray[np.bool_]
+
+    @classmethod
+    def empty(cls, sets: int, top: int) -> MixtureTable:
+        """A table of ``sets`` rows to fill."""
+        return cls(
+            np.zeros((sets, top)),
+            np.zeros((sets, top)),
+            np.zeros((sets, top)),
+            np.zeros(sets, dtype=np.intp),
+            np.zeros(sets, dtype=np.intp),
+            np.full((sets, top), np.inf),
+            np.zeros(sets, dtype=np.intp),
+            np.ones(sets, dtype=bool),
+        )
+
+    @classmethod
+    def of(cls, mixtures: Sequence[Mixture], top: int) -> MixtureTable:
+        """The table of ``mixtures`` (each of at most ``top`` components)."""
+        table = cls.empty(len(mixtures), top)
+        for row, m in enumerate(mixtures):
+            k = m.components
+            table.weights[row, :k], table.means[row, :k], table.stds[row, :k] = (
+                m.weights,
+                m.means,
+                m.stds,
+            )
+            table.k[row], table.n[row], table.converged[row] = k, m.n, m.converged
+            table.bic[row, : len(m.bic)], table.tried[row] = m.bic, len(m.bic)
+        return table
+
+    def mixture(self, row: int) -> Mixture:
+        """The :class:`~pipeline.model.mixture.Mixture` of set ``row``."""
+        k = int(self.k[row])
+        return Mixture(
+            self.weights[row, :k],
+            self.means[row, :k],
+            self.stds[row, :k],
+            int(self.n[row]),
+            tuple(self.bic[row, : self.tried[row]].tolist()),
+            bool(self.converged[row]),
+        )
+
+
 def _results(
-    group: _Group, sweeps: list[_Sweep], cold_n: Sequence[int], config: MixtureConfig
-) -> list[tuple[Mixture, SweepFits]]:
-    """Per set of ``group``, the mixture of least BIC and every N's fit.
+    group: _Group,
+    sweeps: list[_Sweep],
+    cold_n: Sequence[int],
+    config: MixtureConfig,
+    into: tuple[MixtureTable, list[SweepFits | None]],
+) -> None:
+    """Fill rows ``group.index`` of ``into``: the mixtures of least BIC, every N's fits.
 
     ``cold_n[row]`` is the set's sample count at its last cold fit.
     """
+    table, states = into
     s_count, top = len(group.index), config.max_components
     scores = np.full((s_count, top), np.inf)
     converged = np.zeros((s_count, top), dtype=bool)
@@ -93,10 +172,10 @@ def _results(
     for k, sweep in enumerate(sweeps, start=1):
         scores[sweep.first :, k - 1] = sweep.bic
         converged[sweep.first :, k - 1] = sweep.converged
-        for table, p in zip(tables, sweep.params, strict=True):
-            table[sweep.first :, k - 1, :k] = p
+        for fits, p in zip(tables, sweep.params, strict=True):
+            fits[sweep.first :, k - 1, :k] = p
     tables[1] += group.shift[:, None, None]  # means back to seconds
-    tried = np.minimum(group.distinct, len(sweeps)).tolist()
+    tried = np.minimum(group.distinct, len(sweeps))
     picks = np.argmin(scores, axis=1)  # the first on a tie, as fit_mixture
     every = np.arange(s_count)
     # The chosen fit of each set, components sorted by mean (stable, as argsort of the
@@ -105,22 +184,15 @@ def _results(
     beyond = np.arange(top)[None, :] > picks[:, None]
     order = np.argsort(np.where(beyond, np.inf, chosen[1]), axis=1, kind="stable")
     weights, means, variances = (np.take_along_axis(t, order, axis=1) for t in chosen)
-    stds = np.sqrt(variances)
-    ks = (picks + 1).tolist()
-    sizes = group.n.astype(int).tolist()
-    bics = scores.tolist()
-    chosen_converged = converged[every, picks].tolist()
+    rows = group.index
+    table.weights[rows], table.means[rows], table.stds[rows] = weights, means, np.sqrt(variances)
+    table.k[rows], table.n[rows] = picks + 1, group.n
+    table.bic[rows], table.tried[rows] = scores, tried
+    table.converged[rows] = converged[every, picks]
     fit_table = _FitTable(tables[0], tables[1], tables[2], scores)
-    # Row views made by list() in one call each: indexing per row cost a third here.
-    rows = zip(list(weights), list(means), list(stds), strict=True)
-    found = []
-    for row, (w, m, sd) in enumerate(rows):
-        k = ks[row]
-        mixture = Mixture(
-            w[:k], m[:k], sd[:k], sizes[row], tuple(bics[row][: tried[row]]), chosen_converged[row]
-        )
-        found.append((mixture, SweepFits(sizes[row], cold_n[row], tried[row], fit_table, row)))
-    return found
+    sizes, tries = group.n.astype(int).tolist(), tried.tolist()
+    for row, (i, size) in enumerate(zip(rows.tolist(), sizes, strict=True)):
+        states[i] = SweepFits(size, cold_n[row], tries[row], fit_table, row)
 
 
 def fit_sweeps(
@@ -169,6 +241,25 @@ def fit_sweeps(
         ValueError: A set is empty or holds a non-finite value, ``previous`` does not
             match ``sets``, or ``config`` has no positive floor or no component to try.
     """
+    table, states = fit_sweep_table(sets, config, previous, compiled=compiled)
+    return [table.mixture(row) for row in range(len(sets))], states
+
+
+def fit_sweep_table(
+    sets: Sequence[NDArray[np.float64]],
+    config: MixtureConfig | None = None,
+    previous: Sequence[SweepFits | None] | None = None,
+    *,
+    compiled: bool = False,
+) -> tuple[MixtureTable, list[SweepFits | None]]:
+    """:func:`fit_sweeps`, the mixtures as one table rather than an object per set.
+
+    The learner reads its degrees straight off the table: making 760 mixture objects a
+    step, only to gather their arrays again, was a tenth of a learning scenario.
+
+    Raises:
+        ValueError: As :func:`fit_sweeps`.
+    """
     config = config or MixtureConfig()
     if not config.min_std > 0 or config.max_components < 1:
         msg = f"need min_std > 0 and max_components >= 1, got {config}"
@@ -177,7 +268,7 @@ def fit_sweeps(
     if previous is not None and len(previous) != len(sets):
         msg = f"need one previous fit (or None) per set, got {len(previous)} for {len(sets)}"
         raise ValueError(msg)
-    results: list[Mixture | None] = [None] * len(sets)
+    table = MixtureTable.empty(len(sets), config.max_components)
     states: list[SweepFits | None] = [None] * len(sets)
     # Each set is fitted cold, warm, or both ways keeping the better fit of each N.
     plans: dict[_Plan, list[int]] = {"cold": [], "warm": [], "both": []}
@@ -186,8 +277,9 @@ def fit_sweeps(
         if distinct[i] == 1:
             x = reduced.values[reduced.offsets[i] : reduced.offsets[i] + 1]
             one = Mixture(np.ones(1), x.copy(), np.full(1, config.min_std), sizes[i])
-            samples = np.full(sizes[i], x[0])
-            results[i] = Mixture(one.weights, one.means, one.stds, sizes[i], (bic(samples, one),))
+            table.weights[i, 0], table.means[i, 0], table.stds[i, 0] = 1.0, x[0], config.min_std
+            table.k[i], table.n[i], table.tried[i] = 1, sizes[i], 1
+            table.bic[i, 0] = bic(np.full(sizes[i], x[0]), one)
             continue
         plan = _plan(sizes[i], distinct[i], previous[i] if previous else None, config)
         plans[plan].append(i)
@@ -210,9 +302,8 @@ def fit_sweeps(
                 cold_n = [f.cold_n for f in earlier]
             else:
                 cold_n = group.n.astype(int).tolist()
-            for i, found in zip(rows, _results(group, sweeps, cold_n, config), strict=True):
-                results[i], states[i] = found
-    return [m for m in results if m is not None], states
+            _results(group, sweeps, cold_n, config, (table, states))
+    return table, states
 
 
 _Plan = Literal["cold", "warm", "both"]

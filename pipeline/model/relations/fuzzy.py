@@ -61,7 +61,7 @@ changes; no degree is ever lowered.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Final
+from typing import Final, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -85,8 +85,10 @@ from pipeline.model.relations.allen import (
 __all__ = [
     "BASE_RELATIONS",
     "DEFAULT_EPSILON",
+    "Components",
     "allen_degrees",
     "allen_degrees_of",
+    "allen_degrees_of_components",
     "point_degrees",
 ]
 
@@ -184,10 +186,57 @@ def _point_degrees_of(
     check_epsilon(eps)
     if not mixtures:
         return np.zeros((0, 3))
-    weights = np.concatenate([m.weights for m in mixtures])
-    means = np.concatenate([m.means for m in mixtures])
-    stds = np.concatenate([m.stds for m in mixtures])
-    owner = np.repeat(np.arange(len(mixtures)), [m.components for m in mixtures])
+    components = Components(
+        np.concatenate([m.weights for m in mixtures]),
+        np.concatenate([m.means for m in mixtures]),
+        np.concatenate([m.stds for m in mixtures]),
+        np.repeat(np.arange(len(mixtures)), [m.components for m in mixtures]),
+        len(mixtures),
+    )
+    return _point_degrees_of_components(components, eps, support, resolution)
+
+
+class Components(NamedTuple):
+    """The components of n GMMs, one after the other (what the degrees integrate).
+
+    Attributes:
+        weights, means, stds: (c,) every component's (seconds).
+        owner: (c,) the GMM each belongs to, 0 .. n - 1, ascending.
+        mixtures: n.
+    """
+
+    weights: NDArray[np.float64]
+    means: NDArray[np.float64]
+    stds: NDArray[np.float64]
+    owner: NDArray[np.intp]
+    mixtures: int
+
+    @classmethod
+    def of_table(
+        cls,
+        weights: NDArray[np.float64],
+        means: NDArray[np.float64],
+        stds: NDArray[np.float64],
+        k: NDArray[np.intp],
+    ) -> Components:
+        """The components of n GMMs held as (n, K) arrays, GMM i in its first ``k[i]`` columns.
+
+        In the order :func:`_point_degrees_of` concatenates them, so the degrees come out
+        the same to the last bit.
+        """
+        real = np.arange(weights.shape[1])[None, :] < k[:, None]
+        owner = np.repeat(np.arange(len(k)), k)
+        return cls(weights[real], means[real], stds[real], owner, len(k))
+
+
+def _point_degrees_of_components(
+    components: Components,
+    eps: float,
+    support: NDArray[np.float64] | None = None,
+    resolution: float = 0.0,
+) -> NDArray[np.float64]:
+    """(n, 3) degrees to before, equals and after of the GMMs ``components`` make up."""
+    weights, means, stds, owner, count = components
     if support is None:
         lo, hi = np.full_like(means, -np.inf), np.full_like(means, np.inf)
     else:
@@ -206,8 +255,8 @@ def _point_degrees_of(
     degenerate = total <= _NO_MASS
     share_below = np.where(degenerate, point < -eps, below / np.where(degenerate, 1.0, total))
     share_above = np.where(degenerate, point > eps, above / np.where(degenerate, 1.0, total))
-    before = np.bincount(owner, weights * share_below, len(mixtures))
-    after = np.bincount(owner, weights * share_above, len(mixtures))
+    before = np.bincount(owner, weights * share_below, count)
+    after = np.bincount(owner, weights * share_above, count)
     # Weights summing to 1 only up to rounding could push a degree a few ulps past 1.
     before, after = np.minimum(before, 1.0), np.minimum(after, 1.0)
     return np.stack([before, np.maximum(0.0, 1.0 - before - after), after], axis=1)
@@ -259,9 +308,32 @@ def allen_degrees_of(
         -1, 2
     )
     mixtures = [p.mixtures[k] for p in pairs for k in KEYPOINTS]
-    points = _point_degrees_of(mixtures, eps, support, resolution).reshape(
-        len(pairs), len(KEYPOINTS), 3
-    )
+    points = _point_degrees_of(mixtures, eps, support, resolution)
+    return _allen_of_points(points.reshape(len(pairs), len(KEYPOINTS), 3))
+
+
+def allen_degrees_of_components(
+    components: Components,
+    support: NDArray[np.float64],
+    eps: float = DEFAULT_EPSILON,
+    resolution: float = 0.0,
+) -> NDArray[np.float64]:
+    """:func:`allen_degrees_of` for P pairs whose 4P GMMs are ``components``.
+
+    The GMMs go pair after pair, each pair's in KEYPOINTS order, and ``support`` is
+    (4P, 2), their least and greatest observed differences: what the learner holds
+    after a step, without a mixture object or a pair model per set.
+
+    Raises:
+        ValueError: ``eps`` is negative or NaN.
+    """
+    check_epsilon(eps)
+    points = _point_degrees_of_components(components, eps, support, resolution)
+    return _allen_of_points(points.reshape(-1, len(KEYPOINTS), 3))
+
+
+def _allen_of_points(points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(P, 13) degrees to the relations of P pairs from their (P, 4, 3) point degrees."""
     mirrored = points[:, _MIRROR_KEYS][:, :, _FLIPPED]
     keys = np.arange(len(KEYPOINTS))
     direct: NDArray[np.float64] = points[:, keys, _CONDITIONS].min(axis=2)  # (P, 13)
