@@ -23,8 +23,9 @@ what the paper leaves to its earlier work:
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterable, Sequence
-from typing import Any
+import operator
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any, Final
 
 import numpy as np
 
@@ -100,6 +101,15 @@ def pair_degrees(
     )
 
 
+_ALL: Final = operator.itemgetter(*RELATIONS)  # the degrees of all 13, in RELATIONS order
+_EVERY: Final = frozenset(RELATIONS)
+
+
+def _some(degrees: Mapping[Relation, float]) -> list[float]:
+    """The degree of each relation in RELATIONS order, 0 for one not given."""
+    return [degrees.get(r, 0.0) for r in RELATIONS]
+
+
 def _candidates(degrees: Sequence[PairDegrees], tau: float) -> list[STTC]:
     seen: set[frozenset[str]] = set()
     candidates = []
@@ -109,10 +119,15 @@ def _candidates(degrees: Sequence[PairDegrees], tau: float) -> list[STTC]:
             msg = f"degrees need distinct pairs of distinct actions, got {pd.a1!r}, {pd.a2!r}"
             raise ValueError(msg)
         seen.add(key)
-        for r, d in pd.degrees.items():
-            if not 0.0 <= d <= 1.0:  # the message only when needed: this runs per step
+        given = pd.degrees
+        # This runs for every pair at every step of a learning scenario: the bounds are
+        # checked in C (min, max, and a sum that a NaN turns into NaN), and a relation is
+        # looked at one by one only to name the one that is out of range.
+        held = given.values()
+        if given and not (min(held) >= 0.0 and max(held) <= 1.0 and sum(held) >= 0.0):
+            for r, d in given.items():
                 check_fraction(f"degree of {pd.a1} {r} {pd.a2}", d)
-        values = [pd.degrees.get(r, 0.0) for r in RELATIONS]
+        values = list(_ALL(given)) if given.keys() == _EVERY else _some(given)
         degree = float(max(values))
         if degree >= tau and degree > 0.0:  # a pair without evidence proposes nothing
             # index finds the first of equal degrees: ties go to the earlier of RELATIONS.

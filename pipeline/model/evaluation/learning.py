@@ -199,6 +199,32 @@ class StepResult:
         }
 
 
+class _Growing:
+    """A pair's (4, m) differences, grown by appending columns.
+
+    The buffer doubles when full, so that a scenario copies each difference a few times
+    in all rather than once per step (concatenating every step's block anew).
+    """
+
+    def __init__(self, first: FloatArray) -> None:
+        self._buffer = np.array(first, dtype=np.float64)
+        self._length = first.shape[1]
+
+    def append(self, block: FloatArray) -> None:
+        """Add the columns of ``block``."""
+        end = self._length + block.shape[1]
+        if end > self._buffer.shape[1]:
+            grown = np.empty((self._buffer.shape[0], max(end, 2 * self._buffer.shape[1])))
+            grown[:, : self._length] = self._buffer[:, : self._length]
+            self._buffer = grown
+        self._buffer[:, self._length : end] = block
+        self._length = end
+
+    def rows(self) -> FloatArray:
+        """(4, m) every column so far (a view: the next append leaves it as it is)."""
+        return self._buffer[:, : self._length]
+
+
 class Learner:
     """The model of the demonstrations seen so far, grown one demonstration at a time.
 
@@ -214,7 +240,7 @@ class Learner:
         self.prepared = prepared
         self.config = config or LearningConfig()
         self.actions: set[str] = set()
-        self._blocks: dict[Pair, list[NDArray[np.float64]]] = {}
+        self._blocks: dict[Pair, _Growing] = {}
         self._mixtures: dict[Pair, tuple[MixtureTable, int]] = {}  # its 4 rows' first
         self._fits: dict[Pair, list[SweepFits | None]] = {}
         self._counts: dict[Pair, NDArray[np.int64]] = {}  # crisp relations, per pair
@@ -231,7 +257,10 @@ class Learner:
         self.actions |= self.prepared.actions[index]
         grown = sorted(block)
         for pair in grown:
-            self._blocks.setdefault(pair, []).append(block[pair])
+            if pair in self._blocks:
+                self._blocks[pair].append(block[pair])
+            else:
+                self._blocks[pair] = _Growing(block[pair])
         samples = {pair: self._samples(pair) for pair in grown}
         if "apkm" in self._degrees and grown:
             table = self._fit(grown, samples)
@@ -269,10 +298,7 @@ class Learner:
         return np.stack([np.concatenate(lows), np.concatenate(highs)], axis=1)
 
     def _samples(self, pair: Pair) -> dict[Keypoints, NDArray[np.float64]]:
-        blocks = self._blocks[pair]
-        if len(blocks) > 1:  # keep one array: the next step appends to it
-            blocks[:] = [np.concatenate(blocks, axis=1)]
-        return dict(zip(KEYPOINTS, blocks[0], strict=True))
+        return dict(zip(KEYPOINTS, self._blocks[pair].rows(), strict=True))
 
     def _fit(
         self,
