@@ -16,6 +16,7 @@ from pipeline.model.mixture import Mixture, MixtureConfig, bic, fit_mixture
 from pipeline.model.mixture import kernel as em_kernel
 from pipeline.model.mixture.batched import (
     MixtureTable,
+    SweepFits,
     fit_mixture_batched,
     fit_mixtures,
     fit_sweep_table,
@@ -308,6 +309,25 @@ def test_the_compiled_kernels_give_the_numpy_fits(compared: Compared) -> None:
         assert b.means == pytest.approx(a.means, abs=1e-6)
         assert b.stds == pytest.approx(a.stds, rel=1e-6)
         assert b.weights == pytest.approx(a.weights, abs=1e-6)
+
+
+@needs_numba
+def test_the_compiled_warm_sweep_gives_the_numpy_warm_fits() -> None:
+    # Every N of every set of a group in one compiled call, against numpy's call per N.
+    rng = np.random.default_rng(11)
+    sets = random_sets(rng, 60)
+    half = [x[: len(x) // 2 + 1] for x in sets]
+
+    def warm(*, compiled: bool) -> tuple[list[Mixture], list[SweepFits | None]]:
+        return fit_sweeps(sets, previous=fit_sweeps(half, compiled=compiled)[1], compiled=compiled)
+
+    for a, fa, b, fb in zip(*warm(compiled=False), *warm(compiled=True), strict=True):
+        assert a.components == b.components
+        assert b.bic == pytest.approx(a.bic, rel=1e-9, abs=1e-9)
+        assert b.means == pytest.approx(a.means, abs=1e-6)
+        if fa is not None:
+            assert fb is not None
+            assert fb.bic == pytest.approx(fa.bic, rel=1e-9, abs=1e-9)
 
 
 @pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])

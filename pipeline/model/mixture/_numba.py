@@ -181,22 +181,74 @@ def em(values, counts, distinct, rows, owner, w0, m0, v0, tol, max_iter, floor, 
 
 
 @numba.njit(cache=True, nogil=True)
-def log_likelihoods(values, counts, distinct, rows, w, m, v):
-    models, k = w.shape
-    length = values.shape[1]
-    scratch = np.empty(k)
-    lo = np.empty(k, dtype=np.intp)
-    hi = np.empty(k, dtype=np.intp)
-    d = np.empty((k, length))
+def warm_sweep(
+    values, counts, distinct, w0, m0, v0, top, hopeful, new_values, new_counts, lengths,
+    earlier, tol, max_iter, floor, race,
+):  # fmt: skip
+    # sweeps._fit_group_warm for every set s of a group and N = 1 .. top[s] in one call:
+    # a hopeful N's EM from its previous fit (w0, m0, v0: (S, K, K), N's in row N - 1),
+    # as em runs a fit of one start, which the race leaves alone; any other N keeps its
+    # fit, its log-likelihood the earlier one plus the added samples'. The same steps on
+    # the same numbers as em (and the E-step alone, for the rescored), one model at a
+    # time, so the same bits as a call per N.
+    sets, size_k = hopeful.shape
+    length = max(values.shape[1], new_values.shape[1])
+    w = w0.copy()
+    m = m0.copy()
+    v = v0.copy()
+    log_l = np.full((sets, size_k), -np.inf)
+    converged = np.ones((sets, size_k), dtype=np.bool_)
+    nw = np.empty(size_k)
+    nm = np.empty(size_k)
+    nv = np.empty(size_k)
+    lo = np.empty(size_k, dtype=np.intp)
+    hi = np.empty(size_k, dtype=np.intp)
+    d = np.empty((size_k, length))
     total = np.empty(length)
-    out = np.empty(models)
-    for r in range(models):
-        s = rows[r]
-        out[r] = step(
-            values[s], counts[s], distinct[s], w[r], m[r], v[r],
-            scratch, scratch, scratch, lo, hi, d, total, 1.0, False,
-        )  # fmt: skip
-    return out
+    for s in range(sets):
+        x, c, size = values[s], counts[s], distinct[s]
+        n = 0.0
+        for i in range(size):
+            n += c[i]
+        for k in range(1, top[s] + 1):
+            wk, mk, vk = w[s, k - 1, :k], m[s, k - 1, :k], v[s, k - 1, :k]
+            ow, om, ov = nw[:k], nm[:k], nv[:k]
+            if not hopeful[s, k - 1]:
+                gained = step(
+                    new_values[s], new_counts[s], lengths[s], wk, mk, vk,
+                    ow, om, ov, lo, hi, d, total, 1.0, False,
+                )  # fmt: skip
+                log_l[s, k - 1] = earlier[s, k - 1] + gained
+                continue
+            previous = -np.inf
+            done = False
+            for _ in range(min(race, max_iter)):
+                ll = step(x, c, size, wk, mk, vk, ow, om, ov, lo, hi, d, total, floor, True)
+                wk[:] = ow
+                mk[:] = om
+                vk[:] = ov
+                mean = ll / n
+                if abs(mean - previous) < tol:
+                    done = True
+                previous = mean
+                if done:
+                    break
+            if not done:
+                for _ in range(min(race, max_iter), max_iter):
+                    ll = step(x, c, size, wk, mk, vk, ow, om, ov, lo, hi, d, total, floor, True)
+                    wk[:] = ow
+                    mk[:] = om
+                    vk[:] = ov
+                    mean = ll / n
+                    if abs(mean - previous) < tol:
+                        done = True
+                        break
+                    previous = mean
+            converged[s, k - 1] = done
+            log_l[s, k - 1] = step(
+                x, c, size, wk, mk, vk, ow, om, ov, lo, hi, d, total, floor, False
+            )  # fmt: skip
+    return w, m, v, log_l, converged
 
 
 @numba.njit(cache=True, nogil=True)

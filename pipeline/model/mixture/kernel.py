@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["available", "em", "lloyd", "log_likelihoods", "partitions"]
+__all__ = ["available", "em", "lloyd", "partitions", "warm_sweep"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -50,9 +50,9 @@ def _compiled() -> dict[str, Any]:
 
         _kernels.update(
             em=_numba.em,
-            log_likelihoods=_numba.log_likelihoods,
             partitions=_numba.partitions,
             lloyd=_numba.lloyd,
+            warm_sweep=_numba.warm_sweep,
         )
     return _kernels
 
@@ -120,23 +120,55 @@ def em(  # noqa: PLR0913, PLR0917 - the arrays of a batch, and EM's three parame
     return (w, m, v), log_l, converged
 
 
-def log_likelihoods(
+def warm_sweep(  # noqa: PLR0913, PLR0917 - a group's arrays, its earlier fits, EM's settings
     values: FloatArray,
     counts: FloatArray,
     distinct: IntArray,
-    rows: IntArray,
-    params: tuple[FloatArray, FloatArray, FloatArray],
-) -> FloatArray:
-    """(M,) the log-likelihood of each model (each (M, k)) on its set ``rows``."""
-    result: FloatArray = _run(
-        "log_likelihoods",
+    earlier: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    top: IntArray,
+    hopeful: BoolArray,
+    added: tuple[FloatArray, FloatArray, IntArray],
+    settings: tuple[float, int, float, int],
+) -> tuple[tuple[FloatArray, FloatArray, FloatArray], FloatArray, BoolArray]:
+    """Every N's warm fit of every set of a group in one call (``sweeps._fit_group_warm``).
+
+    Args:
+        values: (S, L) each set's centred distinct values, ascending.
+        counts: (S, L) their multiplicities.
+        distinct: (S,) how many values of each row are real.
+        earlier: Each set's previous fits, weights, means (centred) and variances, each
+            (S, K, K) with N's in row N - 1, and their log-likelihoods (S, K).
+        top: (S,) the largest N of each set.
+        hopeful: (S, K) the Ns refitted by EM from their previous fit; the others are
+            rescored: their earlier log-likelihood plus that of the added samples.
+        added: The samples each set gained, (S, A) values (centred, ascending) and
+            counts, and (S,) how many.
+        settings: ``tol``, ``max_iter``, the variance floor and the race's iterations.
+
+    Returns:
+        The fits (S, K, K) each, their log-likelihoods and whether EM converged (S, K).
+    """
+    w0, m0, v0, earlier_log_l = earlier
+    new_values, new_counts, lengths = added
+    tol, max_iter, floor, race = settings
+    w, m, v, log_l, converged = _run(
+        "warm_sweep",
         values,
         counts,
         distinct.astype(np.intp),
-        rows.astype(np.intp),
-        *(np.ascontiguousarray(p, dtype=np.float64) for p in params),
+        *(np.ascontiguousarray(p, dtype=np.float64) for p in (w0, m0, v0)),
+        top.astype(np.intp),
+        np.ascontiguousarray(hopeful, dtype=np.bool_),
+        np.ascontiguousarray(new_values, dtype=np.float64),
+        np.ascontiguousarray(new_counts, dtype=np.float64),
+        lengths.astype(np.intp),
+        np.ascontiguousarray(earlier_log_l, dtype=np.float64),
+        float(tol),
+        int(max_iter),
+        float(floor),
+        int(race),
     )
-    return result
+    return (w, m, v), log_l, converged
 
 
 def partitions(

@@ -15,7 +15,7 @@ import numpy as np
 
 from pipeline.model.mixture import MixtureConfig
 from pipeline.model.mixture import kernel as em_kernel
-from pipeline.model.mixture.em import _batched_em, _e_step, _race, _Sweep, _sweep
+from pipeline.model.mixture.em import _RACE, _batched_em, _e_step, _race, _Sweep, _sweep
 from pipeline.model.mixture.groups import FloatArray, IntArray, _Group
 from pipeline.model.mixture.starts import _dp_partitions, _hard_start, _lloyd
 
@@ -122,6 +122,31 @@ def _fit_group_warm(
     new_counts = np.zeros_like(new_values)
     new_values[row, column] = np.concatenate(added)[order] - group.shift[row]
     new_counts[row, column] = 1.0
+    if compiled:  # every N in one call: the loop below costs more in numpy than EM does
+        top = np.minimum(group.distinct, config.max_components)
+        (w, m, v), log_ls, converged_all = em_kernel.warm_sweep(
+            group.values,
+            group.counts,
+            group.distinct,
+            (weights, means, variances, earlier_log_l),
+            top,
+            hopeful,
+            (new_values, new_counts, lengths),
+            (config.tol, config.max_iter, config.min_std**2, _RACE),
+        )
+        return [
+            _sweep(
+                group,
+                first,
+                (
+                    (w[first:, k - 1, :k], m[first:, k - 1, :k], v[first:, k - 1, :k]),
+                    log_ls[first:, k - 1],
+                    converged_all[first:, k - 1],
+                ),
+            )
+            for k in range(1, max_k + 1)
+            for first in [int(np.searchsorted(group.distinct, k))]
+        ]
     new_powers = np.stack([new_values**2, new_values, np.ones_like(new_values)], axis=1)
     sweeps = []
     for k in range(1, max_k + 1):
@@ -143,7 +168,6 @@ def _fit_group_warm(
                 (start[0][refit], start[1][refit], start[2][refit]),
                 np.arange(int(refit.sum())),
                 config,
-                compiled,
             )
             for out, p in zip(params, fitted, strict=True):
                 out[refit] = p
@@ -151,10 +175,7 @@ def _fit_group_warm(
         if kept.any():
             r = rows[kept]
             old = (start[0][kept], start[1][kept], start[2][kept])
-            if compiled:
-                gained = em_kernel.log_likelihoods(new_values, new_counts, lengths, r, old)
-            else:
-                gained = _e_step(new_powers[r], new_counts[r], old)[0]
+            gained = _e_step(new_powers[r], new_counts[r], old)[0]
             log_l[kept] = earlier_log_l[r, k - 1] + gained
         sweeps.append(_sweep(group, first, (params, log_l, converged)))
     return sweeps
