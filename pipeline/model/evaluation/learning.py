@@ -13,11 +13,14 @@ before, so :class:`Learner` keeps what a new demonstration does not change:
   (:func:`prepare`), and a pair's sample sets grow by the new demonstration's block;
 - a pair the new demonstration does not hold keeps its mixtures and its degrees;
 - the GMMs of a pair that grew start their EM from the previous step's fits
-  (:func:`~pipeline.model.mixture.batched.fit_sweeps`, warm starts), unless
+  (:func:`~pipeline.model.mixture.batched.fit_sweep_table`, warm starts), unless
   ``warm_start`` is off or a reference fitter (scikit-learn) is chosen, which fits
   every set cold as ``ttm-pipe fit`` does; with numba installed, in the compiled
   kernels of :mod:`~pipeline.model.mixture.kernel` (a scenario runs long enough to repay
-  their load).
+  their load);
+- the step's mixtures stay one table of arrays, from which the fuzzy degrees of all
+  pairs are read at once (no mixture object per set: :meth:`Learner.mixtures` makes
+  them when asked).
 
 Every step's inference is the one of
 :func:`~pipeline.model.constraints.inference.infer_constraints` (degrees, greedy
