@@ -29,10 +29,10 @@ from pipeline.model.constraints.inference import DEFAULT_TAU, GreedyAssigner, fi
 from pipeline.model.constraints.task import STTC, Dropped, PairDegrees
 from pipeline.model.evaluation import learning
 from pipeline.model.mixture import MixtureConfig
-from pipeline.model.mixture.batched import MixtureTable, SweepFits, fit_sweep_table
+from pipeline.model.mixture.batched import FitState, MixtureTable, fit_sweep_table
 from pipeline.model.relations.fuzzy import allen_degrees_of_components
 
-__all__ = ["Stopwatch", "TimedMap", "instrumented", "patched", "peak_kib", "plan_of"]
+__all__ = ["Stopwatch", "TimedMap", "instrumented", "patched", "peak_kib", "plans_of"]
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -104,19 +104,26 @@ def patched(module: ModuleType, **replacements: Callable[..., object]) -> Iterat
             setattr(module, name, original)
 
 
-def plan_of(before: SweepFits | None, after: SweepFits | None) -> str:
-    """How :func:`~pipeline.model.mixture.batched.fit_sweep_table` fitted a set, from its fits.
+def plans_of(before: FitState | None, after: FitState) -> list[str]:
+    """How :func:`~pipeline.model.mixture.batched.fit_sweep_table` fitted each set.
 
-    ``before`` is what the set's fit started from (``None``: no warm start), ``after``
-    what it returned (``None``: a set of one value, which needs no EM).
+    ``before`` is what the sets' fits started from (``None``: no warm start), ``after``
+    what it returned (``tried`` 0: a set of one value, which needs no EM).
     """
-    if after is None:
-        return "one value"
-    if before is None or before.tried != after.tried:
-        return "cold"  # a new set, warm starts off, or a sweep grown longer
-    if after.cold_n == after.n:
-        return "cold + warm"  # a small set, or one grown by _REFIT_GROWTH since
-    return "warm"
+    plans = []
+    earlier = before.tried.tolist() if before is not None else [0] * len(after.n)
+    for tried_before, tried, cold_n, n in zip(
+        earlier, after.tried.tolist(), after.cold_n.tolist(), after.n.tolist(), strict=True
+    ):
+        if tried == 0:
+            plans.append("one value")
+        elif tried_before != tried:
+            plans.append("cold")  # a new set, warm starts off, or a sweep grown longer
+        elif cold_n == n:
+            plans.append("cold + warm")  # a small set, or one grown by _REFIT_GROWTH since
+        else:
+            plans.append("warm")
+    return plans
 
 
 @contextlib.contextmanager
@@ -124,20 +131,19 @@ def instrumented(watch: Stopwatch, plans: Counter[str]) -> Iterator[None]:
     """Time the calls a :class:`~pipeline.model.evaluation.learning.Learner` makes, for the block.
 
     The labels are ``fit``, ``degrees``, ``assign`` and ``subtasks``; ``plans`` counts
-    how each set given to ``fit_sweep_table`` was fitted (:func:`plan_of`).
+    how each set given to ``fit_sweep_table`` was fitted (:func:`plans_of`).
     """
 
     def fit(
         sets: Sequence[NDArray[np.float64]],
         config: MixtureConfig | None = None,
-        previous: Sequence[SweepFits | None] | None = None,
+        previous: FitState | None = None,
         *,
         compiled: bool = False,
-    ) -> tuple[MixtureTable, list[SweepFits | None]]:
+    ) -> tuple[MixtureTable, FitState]:
         with watch.timing("fit"):
             found = fit_sweep_table(sets, config, previous, compiled=compiled)
-        before = previous if previous is not None else [None] * len(sets)
-        plans.update(plan_of(b, a) for b, a in zip(before, found[1], strict=True))
+        plans.update(plans_of(previous, found[1]))
         return found
 
     class TimedAssigner(GreedyAssigner):

@@ -3,7 +3,8 @@
 Replays learning scenarios 0 .. S-1 (seed 0, D demonstrations each, the learner's own
 defaults: :class:`~pipeline.model.evaluation.learning.LearningConfig`, no frame
 resolution, where ``ttm-pipe evaluate`` passes the labels') on a benchmark's MCAP
-rendition in ``sample_logs/`` and prints the SHA-256 of every step's
+rendition in ``sample_logs/`` (its first rendition where it has none, as the noisy
+benchmarks) and prints the SHA-256 of every step's
 :meth:`~pipeline.model.evaluation.learning.StepResult.metrics`, both methods::
 
     .venv/bin/python bench/learner_digest.py motor_disassembly 2 40
@@ -37,7 +38,10 @@ def digest(benchmark: str, scenarios: int, demos: int) -> str:
     """The SHA-256 (hex) of the metrics of ``scenarios`` scenarios of ``demos`` each."""
     folder = ROOT / "sample_logs" / benchmark
     truth = read_truth(folder / "truth.json")
-    table = read_recordings([folder / "mcap"], show_progress=False).table.to_pandas()
+    # The MCAP rendition where there is one (the clean benchmarks), else the first.
+    renditions = sorted(p for p in folder.iterdir() if p.is_dir())
+    source = folder / "mcap" if (folder / "mcap").is_dir() else renditions[0]
+    table = read_recordings([source], show_progress=False).table.to_pandas()
     prepared = prepare(*observation_columns(kept_observations(table, DEFAULT_IGNORE)))
     found = hashlib.sha256()
     for scenario in range(scenarios):

@@ -52,7 +52,7 @@ from pipeline.model.evaluation.scoring import Score, closure_of, score, score_fi
 from pipeline.model.evaluation.truth import Truth
 from pipeline.model.mixture import BatchFitter, Mixture, MixtureConfig
 from pipeline.model.mixture import kernel as em_kernel
-from pipeline.model.mixture.batched import MixtureTable, SweepFits, fit_sweep_table
+from pipeline.model.mixture.batched import FitState, MixtureTable, fit_sweep_table
 from pipeline.model.relations.allen import KEYPOINTS, RELATIONS, Keypoints, Relation, check_epsilon
 from pipeline.model.relations.fuzzy import (
     DEFAULT_EPSILON,
@@ -245,7 +245,9 @@ class Learner:
         self.actions: set[str] = set()
         self._blocks: dict[Pair, _Growing] = {}
         self._mixtures: dict[Pair, tuple[MixtureTable, int]] = {}  # its 4 rows' first
-        self._fits: dict[Pair, list[SweepFits | None]] = {}
+        # Every N's fits of every set, 4 rows a pair from _rows[pair], for warm starts.
+        self._fits = FitState.empty(0, self.config.mixture.max_components)
+        self._rows: dict[Pair, int] = {}
         self._counts: dict[Pair, NDArray[np.int64]] = {}  # crisp relations, per pair
         self._support: dict[Pair, tuple[FloatArray, FloatArray]] = {}  # (4,) least, greatest
         self._degrees: dict[Method, dict[Pair, dict[Relation, float]]] = {
@@ -314,19 +316,34 @@ class Learner:
         if config.fitter is not None:
             fitted = config.fitter(sets, config.mixture)
             table = MixtureTable.of(fitted, config.mixture.max_components)
-            fits: list[SweepFits | None] = [None] * len(sets)
         else:
-            previous = [f for pair in grown for f in self._fits.get(pair, [None] * 4)]
+            rows = self._rows_of(grown)
+            # Where every set grows, in order (every demonstration holds every pair),
+            # the fits go in and come back whole, without a copy of the table.
+            whole = len(rows) == len(self._fits.n) and bool((rows == np.arange(len(rows))).all())
+            earlier = self._fits if whole else self._fits.take(rows)
             table, fits = fit_sweep_table(
                 sets,
                 config.mixture,
-                previous if config.warm_start else None,
+                earlier if config.warm_start else None,
                 compiled=em_kernel.available(),
             )
+            if whole:
+                self._fits = fits
+            else:
+                self._fits.put(rows, fits)
         for i, pair in enumerate(grown):
             self._mixtures[pair] = (table, 4 * i)
-            self._fits[pair] = fits[4 * i : 4 * i + 4]
         return table
+
+    def _rows_of(self, pairs: Sequence[Pair]) -> NDArray[np.intp]:
+        """The rows of :attr:`_fits` of the sets of ``pairs`` (4 each), new pairs added."""
+        for pair in pairs:
+            if pair not in self._rows:
+                self._rows[pair] = 4 * len(self._rows)
+        if 4 * len(self._rows) > len(self._fits.n):
+            self._fits = self._fits.grown(4 * len(self._rows))
+        return np.array([self._rows[p] + k for p in pairs for k in range(4)], dtype=np.intp)
 
     def degrees(self, method: Method) -> Mapping[Pair, Mapping[Relation, float]]:
         """(a1, a2) with a1 < a2 -> its degrees under ``method`` now."""

@@ -63,17 +63,18 @@ from numpy.typing import NDArray
 
 from pipeline.model.mixture import Mixture, MixtureConfig, bic
 from pipeline.model.mixture.em import _batched_em, _Sweep
-from pipeline.model.mixture.groups import FloatArray, _Group, _Reduced
+from pipeline.model.mixture.groups import FloatArray, IntArray, _Group, _Reduced
 from pipeline.model.mixture.sweeps import (
     _COLD_BELOW,
     _REFIT_GROWTH,
+    FitState,
     SweepFits,
     _fit_group,
     _fit_group_warm,
-    _FitTable,
 )
 
 __all__ = [
+    "FitState",
     "MixtureTable",
     "SweepFits",
     "fit_mixture_batched",
@@ -156,15 +157,15 @@ class MixtureTable:
 def _results(
     group: _Group,
     sweeps: list[_Sweep],
-    cold_n: Sequence[int],
+    cold_n: IntArray,
     config: MixtureConfig,
-    into: tuple[MixtureTable, list[SweepFits | None]],
+    into: tuple[MixtureTable, FitState],
 ) -> None:
     """Fill rows ``group.index`` of ``into``: the mixtures of least BIC, every N's fits.
 
     ``cold_n[row]`` is the set's sample count at its last cold fit.
     """
-    table, states = into
+    table, state = into
     s_count, top = len(group.index), config.max_components
     scores = np.full((s_count, top), np.inf)
     converged = np.zeros((s_count, top), dtype=bool)
@@ -189,10 +190,9 @@ def _results(
     table.k[rows], table.n[rows] = picks + 1, group.n
     table.bic[rows], table.tried[rows] = scores, tried
     table.converged[rows] = converged[every, picks]
-    fit_table = _FitTable(tables[0], tables[1], tables[2], scores)
-    sizes, tries = group.n.astype(int).tolist(), tried.tolist()
-    for row, (i, size) in enumerate(zip(rows.tolist(), sizes, strict=True)):
-        states[i] = SweepFits(size, cold_n[row], tries[row], fit_table, row)
+    state.n[rows], state.cold_n[rows], state.tried[rows] = group.n, cold_n, tried
+    state.weights[rows], state.means[rows], state.variances[rows] = tables
+    state.bic[rows] = scores
 
 
 def fit_sweeps(
@@ -241,21 +241,38 @@ def fit_sweeps(
         ValueError: A set is empty or holds a non-finite value, ``previous`` does not
             match ``sets``, or ``config`` has no positive floor or no component to try.
     """
-    table, states = fit_sweep_table(sets, config, previous, compiled=compiled)
-    return [table.mixture(row) for row in range(len(sets))], states
+    config = config or MixtureConfig()
+    if previous is not None and len(previous) != len(sets):
+        msg = f"need one previous fit (or None) per set, got {len(previous)} for {len(sets)}"
+        raise ValueError(msg)
+    earlier = None if previous is None else FitState.of(previous, config.max_components)
+    table, state = fit_sweep_table(sets, config, earlier, compiled=compiled)
+    fits = [SweepFits(state, row) if state.tried[row] > 0 else None for row in range(len(sets))]
+    return [table.mixture(row) for row in range(len(sets))], fits
 
 
 def fit_sweep_table(
     sets: Sequence[NDArray[np.float64]],
     config: MixtureConfig | None = None,
-    previous: Sequence[SweepFits | None] | None = None,
+    previous: FitState | None = None,
     *,
     compiled: bool = False,
-) -> tuple[MixtureTable, list[SweepFits | None]]:
-    """:func:`fit_sweeps`, the mixtures as one table rather than an object per set.
+) -> tuple[MixtureTable, FitState]:
+    """:func:`fit_sweeps` on tables: the mixtures, and every N's fits, as arrays.
 
-    The learner reads its degrees straight off the table: making 760 mixture objects a
-    step, only to gather their arrays again, was a tenth of a learning scenario.
+    The learner reads its degrees straight off the mixture table and keeps the fits of
+    all its sets in one :class:`FitState`: an object per set, made and taken apart
+    again at every step, was a fifth of a learning scenario.
+
+    Args:
+        sets: As :func:`fit_sweeps`.
+        config: As :func:`fit_sweeps`.
+        previous: Row i: the earlier fits of set i (``tried`` 0 for none).
+        compiled: As :func:`fit_sweeps`.
+
+    Returns:
+        The mixture of each set, and its fits for a later warm start (``tried`` 0 for a
+        set of one distinct value, whose fit needs no EM).
 
     Raises:
         ValueError: As :func:`fit_sweeps`.
@@ -265,63 +282,72 @@ def fit_sweep_table(
         msg = f"need min_std > 0 and max_components >= 1, got {config}"
         raise ValueError(msg)
     reduced = _Reduced.of(sets)
-    if previous is not None and len(previous) != len(sets):
-        msg = f"need one previous fit (or None) per set, got {len(previous)} for {len(sets)}"
+    if previous is not None and len(previous.n) != len(sets):
+        msg = f"need one previous fit (or none) per set, got {len(previous.n)} for {len(sets)}"
         raise ValueError(msg)
-    table = MixtureTable.empty(len(sets), config.max_components)
-    states: list[SweepFits | None] = [None] * len(sets)
+    top = config.max_components
+    table = MixtureTable.empty(len(sets), top)
+    state = FitState.empty(len(sets), top)
+    single = reduced.distinct == 1
+    for i in np.flatnonzero(single).tolist():
+        x = reduced.values[reduced.offsets[i] : reduced.offsets[i] + 1]
+        n = int(reduced.n[i])
+        one = Mixture(np.ones(1), x.copy(), np.full(1, config.min_std), n)
+        table.weights[i, 0], table.means[i, 0], table.stds[i, 0] = 1.0, x[0], config.min_std
+        table.k[i], table.n[i], table.tried[i] = 1, n, 1
+        table.bic[i, 0] = bic(np.full(n, x[0]), one)
     # Each set is fitted cold, warm, or both ways keeping the better fit of each N.
-    plans: dict[_Plan, list[int]] = {"cold": [], "warm": [], "both": []}
-    distinct, sizes = reduced.distinct.tolist(), reduced.n.tolist()
-    for i in range(len(sets)):
-        if distinct[i] == 1:
-            x = reduced.values[reduced.offsets[i] : reduced.offsets[i] + 1]
-            one = Mixture(np.ones(1), x.copy(), np.full(1, config.min_std), sizes[i])
-            table.weights[i, 0], table.means[i, 0], table.stds[i, 0] = 1.0, x[0], config.min_std
-            table.k[i], table.n[i], table.tried[i] = 1, sizes[i], 1
-            table.bic[i, 0] = bic(np.full(sizes[i], x[0]), one)
-            continue
-        plan = _plan(sizes[i], distinct[i], previous[i] if previous else None, config)
-        plans[plan].append(i)
-    for plan, indices in plans.items():
-        for group in reduced.groups(np.array(indices, dtype=np.intp)):
-            rows = group.index.tolist()
-            earlier = [f for f in (previous[i] for i in rows) if f is not None] if previous else []
-            added = (
-                []
-                if plan == "cold"
-                else [
-                    np.asarray(sets[i], dtype=np.float64).ravel()[f.n :]
-                    for i, f in zip(rows, earlier, strict=True)
+    for plan, indices in _plans(reduced, ~single, previous, config).items():
+        for group in reduced.groups(indices):
+            rows = group.index
+            if plan == "cold" or previous is None:  # only cold plans without earlier fits
+                earlier, added = FitState.empty(0, top), []
+            else:
+                earlier = previous.take(rows)
+                added = [
+                    np.asarray(sets[i], dtype=np.float64).ravel()[n:]
+                    for i, n in zip(rows.tolist(), earlier.n.tolist(), strict=True)
                 ]
-            )
             sweeps = _fit_planned(plan, group, earlier, added, config, compiled)
             if plan != "warm":
                 sweeps = _polish(group, sweeps, config, compiled=compiled)
-            if plan == "warm":
-                cold_n = [f.cold_n for f in earlier]
-            else:
-                cold_n = group.n.astype(int).tolist()
-            _results(group, sweeps, cold_n, config, (table, states))
-    return table, states
+            cold_n = earlier.cold_n if plan == "warm" else group.n.astype(np.intp)
+            _results(group, sweeps, cold_n, config, (table, state))
+    return table, state
 
 
 _Plan = Literal["cold", "warm", "both"]
 
 
-def _plan(n: int, distinct: int, before: SweepFits | None, config: MixtureConfig) -> _Plan:
-    """How a set of ``n`` samples, ``distinct`` values, fitted as ``before``, is fitted."""
-    if before is None or before.tried != min(config.max_components, distinct):
-        return "cold"
-    if n >= _COLD_BELOW and n < _REFIT_GROWTH * before.cold_n:
-        return "warm"
-    return "both"
+def _plans(
+    reduced: _Reduced, fitted: NDArray[np.bool_], previous: FitState | None, config: MixtureConfig
+) -> dict[_Plan, IntArray]:
+    """The sets ``fitted`` selects, by how each is fitted (ascending, as they come).
+
+    Cold: no earlier fits, or a sweep that got longer (more distinct values allow a
+    larger N). Warm: at least :data:`_COLD_BELOW` samples, grown by less than
+    :data:`_REFIT_GROWTH` since the last cold fit. Both ways: the others.
+    """
+    if previous is None:
+        return {"cold": np.flatnonzero(fitted), "warm": _NONE, "both": _NONE}
+    cold = fitted & (previous.tried != np.minimum(config.max_components, reduced.distinct))
+    n = reduced.n
+    warm = fitted & ~cold & (n >= _COLD_BELOW) & (n < _REFIT_GROWTH * previous.cold_n)
+    both = fitted & ~cold & ~warm
+    return {
+        "cold": np.flatnonzero(cold),
+        "warm": np.flatnonzero(warm),
+        "both": np.flatnonzero(both),
+    }
+
+
+_NONE: Final = np.zeros(0, dtype=np.intp)
 
 
 def _fit_planned(  # noqa: PLR0913, PLR0917 - warm fits need the earlier fits and samples
     plan: _Plan,
     group: _Group,
-    earlier: Sequence[SweepFits],
+    earlier: FitState,
     added: Sequence[FloatArray],
     config: MixtureConfig,
     compiled: bool = False,

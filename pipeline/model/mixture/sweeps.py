@@ -88,14 +88,14 @@ def _fit_group(group: _Group, config: MixtureConfig, compiled: bool = False) -> 
 
 def _fit_group_warm(
     group: _Group,
-    previous: Sequence[SweepFits],
+    previous: FitState,
     added: Sequence[FloatArray],
     config: MixtureConfig,
     compiled: bool = False,
 ) -> list[_Sweep]:
     """As :func:`_fit_group`, each N's EM started from the set's previous fit with N.
 
-    ``previous[row]`` is the earlier fit of set ``row`` of ``group``, with every N the
+    Row ``row`` of ``previous`` is the earlier fit of set ``row`` of ``group``, with every N the
     set allows now; ``added[row]`` the samples the set gained since (s). An N whose
     previous BIC was more than :data:`_HOPELESS` above the set's best is not refitted:
     its previous fit is scored on the grown set, which bounds its BIC from above; once
@@ -104,14 +104,13 @@ def _fit_group_warm(
     E-step: ln L(grown) = ln L(earlier) + ln L(added).
     """
     max_k = int(min(config.max_components, group.distinct[-1]))
-    earlier = _gathered(previous)
-    weights, means, variances = earlier.weights, earlier.means, earlier.variances
-    bics = earlier.bic
-    means -= group.shift[:, None, None]
+    weights, means, variances = previous.weights, previous.means, previous.variances
+    bics = previous.bic
+    means = means - group.shift[:, None, None]
     hopeful = bics <= bics.min(axis=1, keepdims=True) + _HOPELESS
     # The earlier log-likelihood of each N, back from its BIC, and the added samples
     # as a padded group of their own (ascending, centred as the set).
-    earlier_n = np.array([f.n for f in previous], dtype=np.float64)
+    earlier_n = previous.n.astype(np.float64)
     penalty = (3 * np.arange(1, bics.shape[1] + 1) - 1)[None, :] * np.log(earlier_n)[:, None]
     earlier_log_l = 0.5 * (penalty - bics)
     lengths = np.array([len(a) for a in added], dtype=np.intp)
@@ -182,80 +181,127 @@ def _fit_group_warm(
 
 
 @dataclass(frozen=True, slots=True)
-class _FitTable:
-    """Every N's fit of each set of one group, as :func:`_results` found them.
+class FitState:
+    """Every N's fit of S sample sets: where the next fits of the grown sets may start.
+
+    One table for all the sets a learner fits, so that a step gathers its starts, and
+    keeps its new fits, with one fancy index per array rather than an object per set.
 
     Attributes:
+        n: (S,) number of samples fitted; 0 for a set without fits to start from (one
+            distinct value, or never fitted).
+        cold_n: (S,) number of samples at the set's last fit from cold starts.
+        tried: (S,) the largest N fitted, 0 for none.
         weights, means, variances: (S, K, K) for K = ``max_components``: [s, N - 1]
             holds set s's N components' parameters in its first N columns (means in
             seconds, variances in s^2).
         bic: (S, K) the BIC of each N, +inf beyond the N tried.
     """
 
+    n: IntArray
+    cold_n: IntArray
+    tried: IntArray
     weights: FloatArray
     means: FloatArray
     variances: FloatArray
     bic: FloatArray
 
+    @classmethod
+    def empty(cls, sets: int, top: int) -> FitState:
+        """``sets`` sets without fits."""
+        none = np.zeros(sets, dtype=np.intp)
+        return cls(
+            none,
+            none.copy(),
+            none.copy(),
+            np.zeros((sets, top, top)),
+            np.zeros((sets, top, top)),
+            np.zeros((sets, top, top)),
+            np.full((sets, top), np.inf),
+        )
+
+    def take(self, rows: IntArray) -> FitState:
+        """The sets ``rows``, copied."""
+        return FitState(
+            self.n[rows],
+            self.cold_n[rows],
+            self.tried[rows],
+            self.weights[rows],
+            self.means[rows],
+            self.variances[rows],
+            self.bic[rows],
+        )
+
+    def put(self, rows: IntArray, other: FitState) -> None:
+        """Make the sets ``rows`` those of ``other`` (in order)."""
+        for name in ("n", "cold_n", "tried", "weights", "means", "variances", "bic"):
+            getattr(self, name)[rows] = getattr(other, name)
+
+    def grown(self, sets: int) -> FitState:
+        """This state with room for ``sets`` sets, the new ones without fits."""
+        more = FitState.empty(sets - len(self.n), self.bic.shape[1])
+        return FitState(*(np.concatenate([getattr(self, f), getattr(more, f)]) for f in _FIELDS))
+
+    @classmethod
+    def of(cls, fits: Sequence[SweepFits | None], top: int) -> FitState:
+        """The state of ``fits`` (each a set's row of some state, or ``None``)."""
+        state = cls.empty(len(fits), top)
+        for position, f in enumerate(fits):
+            if f is not None:
+                state.put(np.array([position]), f.state.take(np.array([f.row])))
+        return state
+
+
+_FIELDS: Final = ("n", "cold_n", "tried", "weights", "means", "variances", "bic")
+
 
 @dataclass(frozen=True, slots=True)
 class SweepFits:
-    """Every N's fit of one sample set: where the next fit of a grown set may start.
-
-    A set's fits are a row of its group's table, so that the next step gathers a
-    group's starts with one fancy index per earlier table instead of stacking the
-    arrays of every set.
+    """Every N's fit of one sample set: its row of a :class:`FitState`.
 
     Attributes:
-        n: Number of samples fitted.
-        cold_n: Number of samples at the last fit from cold starts.
-        tried: The largest N fitted.
-        table: The fits of the group the set was fitted in.
-        row: The set's row of ``table``.
+        state: The fits of the sets the set was fitted with.
+        row: The set's row of ``state``.
     """
 
-    n: int
-    cold_n: int
-    tried: int
-    table: _FitTable
+    state: FitState
     row: int
+
+    @property
+    def n(self) -> int:
+        """Number of samples fitted."""
+        return int(self.state.n[self.row])
+
+    @property
+    def cold_n(self) -> int:
+        """Number of samples at the last fit from cold starts."""
+        return int(self.state.cold_n[self.row])
+
+    @property
+    def tried(self) -> int:
+        """The largest N fitted."""
+        return int(self.state.tried[self.row])
 
     @property
     def weights(self) -> FloatArray:
         """(K, K): row N - 1 holds the N components' weights in its first N columns."""
-        row: FloatArray = self.table.weights[self.row]
+        row: FloatArray = self.state.weights[self.row]
         return row
 
     @property
     def means(self) -> FloatArray:
         """(K, K) as :attr:`weights`, the means (s)."""
-        row: FloatArray = self.table.means[self.row]
+        row: FloatArray = self.state.means[self.row]
         return row
 
     @property
     def variances(self) -> FloatArray:
         """(K, K) as :attr:`weights`, the variances (s^2)."""
-        row: FloatArray = self.table.variances[self.row]
+        row: FloatArray = self.state.variances[self.row]
         return row
 
     @property
     def bic(self) -> FloatArray:
         """(K,) the BIC of each N, +inf beyond :attr:`tried`."""
-        row: FloatArray = self.table.bic[self.row]
+        row: FloatArray = self.state.bic[self.row]
         return row
-
-
-def _gathered(fits: Sequence[SweepFits]) -> _FitTable:
-    """The tables' rows of ``fits``, in order: one fancy index per table they come from."""
-    parts: dict[int, tuple[_FitTable, list[int], list[int]]] = {}
-    for position, f in enumerate(fits):
-        _, positions, rows = parts.setdefault(id(f.table), (f.table, [], []))
-        positions.append(position)
-        rows.append(f.row)
-    names = ("weights", "means", "variances", "bic")
-    first = fits[0].table
-    out = {name: np.empty((len(fits), *getattr(first, name).shape[1:])) for name in names}
-    for table, positions, rows in parts.values():
-        for name in names:
-            out[name][positions] = getattr(table, name)[rows]
-    return _FitTable(**out)
