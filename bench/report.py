@@ -143,7 +143,8 @@ def _per_step(b: Figures) -> list[str]:
 
 def _scores(b: Figures) -> str:
     final = ", ".join(
-        f"{m} P {v['precision']:.3f} R {v['recall']:.3f} {'correct' if v['correct'] else 'wrong'}"
+        f"{m} P {v['precision']:.3f} R {v['recall']:.3f} "
+        + ("correct" if v["correct_scenario"] else "wrong")
         for m, v in b["ours"]["final_scores"].items()
     )
     return (
