@@ -134,6 +134,11 @@ def _in_processes(
     return [results[index] for index in range(len(items))]
 
 
+def _call_shared(item: object, function: Callable[..., object]) -> object:
+    """Run ``function``, the one scattered to this Dask worker, on ``item``."""
+    return function(item)
+
+
 def _on_cluster(
     function: Callable[[T], R],
     items: Sequence[T],
@@ -156,7 +161,12 @@ def _on_cluster(
     results: dict[int, R] = {}
     # as_completed gathers the results through the current client: this one, here only.
     with client, client.as_current():
-        futures = client.map(function, items, pure=False)
+        # The function goes to the workers once (as _start_worker does here), not in
+        # the graph of every task: Dask would pickle a scenario's 4 MB with each.
+        shared = client.scatter(  # type: ignore[no-untyped-call] # not annotated
+            function, broadcast=True, hash=False
+        )
+        futures = client.map(_call_shared, items, function=shared, pure=False)
         indices = {future.key: index for index, future in enumerate(futures)}
         try:
             arrivals = distributed.as_completed(  # type: ignore[no-untyped-call]

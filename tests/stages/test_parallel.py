@@ -145,6 +145,14 @@ def test_a_dask_cluster_gives_the_results_of_a_local_run(dask_scheduler: str) ->
     assert sorted(arrived) == list(enumerate(results))
 
 
+def test_the_function_goes_to_a_dask_cluster_once_not_with_every_task(dask_scheduler: str) -> None:
+    Pickled.times = 0
+    bound = functools.partial(square_with, Pickled())
+    results = run_parallel(bound, ITEMS, scheduler=dask_scheduler)
+    assert [square for square, _ in results] == SQUARES
+    assert Pickled.times == 1  # scattered once, not 8 times
+
+
 def test_parallel_map_on_a_dask_cluster_is_the_same_ordered_map(dask_scheduler: str) -> None:
     results = parallel_map(scheduler=dask_scheduler)(square_and_pid, ITEMS)
     assert [square for square, _ in results] == SQUARES
