@@ -361,6 +361,16 @@ def _dispatcher_interrupted(*_: object) -> None:
     raise error from KeyboardInterrupt()
 
 
+def _interrupted_in_a_callback(*_: object) -> None:
+    """Ctrl-C in a helper compiled code calls back into: one SystemError per frame out."""
+    inner = SystemError("<function _numba_unpickle> returned a result with an exception set")
+    inner.__cause__ = KeyboardInterrupt()
+    middle = SystemError("<function _numba_unpickle> returned a result with an exception set")
+    middle.__cause__ = inner
+    error = SystemError("CPUDispatcher(<function lloyd>) returned a result with an exception set")
+    raise error from middle
+
+
 def _lloyd_with(monkeypatch: pytest.MonkeyPatch, kernel: object) -> None:
     monkeypatch.setattr(em_kernel, "_compiled", lambda: {"lloyd": kernel})
     zeros = np.zeros((1, 2))
@@ -373,6 +383,9 @@ def test_a_ctrl_c_inside_a_compiled_kernel_stays_an_interrupt(
     # The command then stops with status 130 and its hint, not an internal error.
     with pytest.raises(KeyboardInterrupt):
         _lloyd_with(monkeypatch, _dispatcher_interrupted)
+    # Seen in 4 of 25 interrupted evaluations: the interrupt under three SystemErrors.
+    with pytest.raises(KeyboardInterrupt):
+        _lloyd_with(monkeypatch, _interrupted_in_a_callback)
 
 
 def test_another_system_error_of_a_kernel_is_not_taken_for_an_interrupt(

@@ -62,13 +62,19 @@ def _run(name: str, *args: Any) -> Any:  # noqa: ANN401 - each kernel returns it
 
     Python's signal handler raises while numba's dispatcher returns, and CPython then
     wraps the pending KeyboardInterrupt in a SystemError ("returned a result with an
-    exception set"); the command must see the interrupt itself, to stop cleanly.
+    exception set"); where it lands in a helper the compiled code calls back into (numba's
+    ``_numba_unpickle``), each compiled frame on the way out wraps the SystemError of the
+    one below in another, so the interrupt is at the bottom of a chain of them. The
+    command must see the interrupt itself, to stop cleanly.
     """
     try:
         return _compiled()[name](*args)
     except SystemError as err:
-        if isinstance(err.__cause__, KeyboardInterrupt):
-            raise err.__cause__ from None
+        cause = err.__cause__
+        while isinstance(cause, SystemError):
+            cause = cause.__cause__
+        if isinstance(cause, KeyboardInterrupt):
+            raise cause from None
         raise
 
 
