@@ -23,18 +23,17 @@ HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
 @numba.njit(cache=True, nogil=True)
-def step(x, c, length, w, m, v, out_w, out_m, out_v, lo, hi, d, total, floor, update):
+def step(x, c, length, w, m, v, out_w, out_m, out_v, lo, hi, d, total, floor, update, a, b, e):
     # One E-step of the model (w, m, v) on x[:length] (ascending) with counts c; with
-    # update, the M-step's parameters go to out_*. Returns the log-likelihood.
+    # update, the M-step's parameters go to out_*. Returns the log-likelihood. lo, hi,
+    # d, total, a, b and e are the caller's scratch: an allocation per call costs as
+    # much as the arithmetic of a small set's step.
     #
     # Component j's log density exceeds the clip at -600 only where (x - m)^2 <
     # 2 v (600 + ln w - ln(v) / 2): a run lo[j] .. hi[j] of the sorted values, found by
     # bisection. Outside it the clipped density, e^-600, is left out of every sum: beside
     # a total of at least e^-550 it changes nothing a double can hold.
     k = w.shape[0]
-    a = np.empty(k)
-    b = np.empty(k)
-    e = np.empty(k)
     for j in range(k):
         a[j] = -0.5 / v[j]
         b[j] = m[j] / v[j]
@@ -124,6 +123,9 @@ def em(values, counts, distinct, rows, owner, w0, m0, v0, tol, max_iter, floor, 
     hi = np.empty(k, dtype=np.intp)
     d = np.empty((k, length))
     total = np.empty(length)
+    a = np.empty(lo.shape[0])
+    b = np.empty(lo.shape[0])
+    e = np.empty(lo.shape[0])
     log_l = np.full(models, -np.inf)
     first = np.full(models, -np.inf)
     converged = np.zeros(models, dtype=np.bool_)
@@ -137,7 +139,9 @@ def em(values, counts, distinct, rows, owner, w0, m0, v0, tol, max_iter, floor, 
         for i in range(size):
             n += c[i]
         for _ in range(min(race, max_iter)):
-            ll = step(x, c, size, w[r], m[r], v[r], nw, nm, nv, lo, hi, d, total, floor, True)
+            ll = step(
+                x, c, size, w[r], m[r], v[r], nw, nm, nv, lo, hi, d, total, floor, True, a, b, e
+            )  # fmt: skip
             w[r], m[r], v[r] = nw, nm, nv
             mean = ll / n
             if abs(mean - previous[r]) < tol:
@@ -169,25 +173,30 @@ def em(values, counts, distinct, rows, owner, w0, m0, v0, tol, max_iter, floor, 
             n += c[i]
         if not converged[r]:
             for _ in range(min(race, max_iter), max_iter):
-                ll = step(x, c, size, w[r], m[r], v[r], nw, nm, nv, lo, hi, d, total, floor, True)
+                ll = step(
+                    x, c, size, w[r], m[r], v[r], nw, nm, nv, lo, hi, d, total, floor, True,
+                    a, b, e,
+                )  # fmt: skip
                 w[r], m[r], v[r] = nw, nm, nv
                 mean = ll / n
                 if abs(mean - previous[r]) < tol:
                     converged[r] = True
                     break
                 previous[r] = mean
-        log_l[r] = step(x, c, size, w[r], m[r], v[r], nw, nm, nv, lo, hi, d, total, floor, False)
+        log_l[r] = step(
+            x, c, size, w[r], m[r], v[r], nw, nm, nv, lo, hi, d, total, floor, False, a, b, e
+        )  # fmt: skip
     return w, m, v, log_l, converged
 
 
 @numba.njit(cache=True, nogil=True)
 def warm_sweep(
     values, counts, distinct, w0, m0, v0, top, hopeful, new_values, new_counts, lengths,
-    earlier, tol, max_iter, floor, race,
+    earlier, tol, max_iter, floor,
 ):  # fmt: skip
     # sweeps._fit_group_warm for every set s of a group and N = 1 .. top[s] in one call:
     # a hopeful N's EM from its previous fit (w0, m0, v0: (S, K, K), N's in row N - 1),
-    # as em runs a fit of one start, which the race leaves alone; any other N keeps its
+    # as em runs a fit of one start (no race to run); any other N keeps its
     # fit, its log-likelihood the earlier one plus the added samples'. The same steps on
     # the same numbers as em (and the E-step alone, for the rescored), one model at a
     # time, so the same bits as a call per N.
@@ -205,6 +214,9 @@ def warm_sweep(
     hi = np.empty(size_k, dtype=np.intp)
     d = np.empty((size_k, length))
     total = np.empty(length)
+    a = np.empty(lo.shape[0])
+    b = np.empty(lo.shape[0])
+    e = np.empty(lo.shape[0])
     for s in range(sets):
         x, c, size = values[s], counts[s], distinct[s]
         n = 0.0
@@ -216,37 +228,27 @@ def warm_sweep(
             if not hopeful[s, k - 1]:
                 gained = step(
                     new_values[s], new_counts[s], lengths[s], wk, mk, vk,
-                    ow, om, ov, lo, hi, d, total, 1.0, False,
+                    ow, om, ov, lo, hi, d, total, 1.0, False, a, b, e,
                 )  # fmt: skip
                 log_l[s, k - 1] = earlier[s, k - 1] + gained
                 continue
             previous = -np.inf
             done = False
-            for _ in range(min(race, max_iter)):
-                ll = step(x, c, size, wk, mk, vk, ow, om, ov, lo, hi, d, total, floor, True)
+            for _ in range(max_iter):
+                ll = step(
+                    x, c, size, wk, mk, vk, ow, om, ov, lo, hi, d, total, floor, True, a, b, e
+                )  # fmt: skip
                 wk[:] = ow
                 mk[:] = om
                 vk[:] = ov
                 mean = ll / n
                 if abs(mean - previous) < tol:
                     done = True
-                previous = mean
-                if done:
                     break
-            if not done:
-                for _ in range(min(race, max_iter), max_iter):
-                    ll = step(x, c, size, wk, mk, vk, ow, om, ov, lo, hi, d, total, floor, True)
-                    wk[:] = ow
-                    mk[:] = om
-                    vk[:] = ov
-                    mean = ll / n
-                    if abs(mean - previous) < tol:
-                        done = True
-                        break
-                    previous = mean
+                previous = mean
             converged[s, k - 1] = done
             log_l[s, k - 1] = step(
-                x, c, size, wk, mk, vk, ow, om, ov, lo, hi, d, total, floor, False
+                x, c, size, wk, mk, vk, ow, om, ov, lo, hi, d, total, floor, False, a, b, e
             )  # fmt: skip
     return w, m, v, log_l, converged
 

@@ -134,7 +134,7 @@ def warm_sweep(  # noqa: PLR0913, PLR0917 - a group's arrays, its earlier fits, 
     top: IntArray,
     hopeful: BoolArray,
     added: tuple[FloatArray, FloatArray, IntArray],
-    settings: tuple[float, int, float, int],
+    settings: tuple[float, int, float],
 ) -> tuple[tuple[FloatArray, FloatArray, FloatArray], FloatArray, BoolArray]:
     """Every N's warm fit of every set of a group in one call (``sweeps._fit_group_warm``).
 
@@ -149,14 +149,14 @@ def warm_sweep(  # noqa: PLR0913, PLR0917 - a group's arrays, its earlier fits, 
             rescored: their earlier log-likelihood plus that of the added samples.
         added: The samples each set gained, (S, A) values (centred, ascending) and
             counts, and (S,) how many.
-        settings: ``tol``, ``max_iter``, the variance floor and the race's iterations.
+        settings: ``tol``, ``max_iter`` and the variance floor.
 
     Returns:
         The fits (S, K, K) each, their log-likelihoods and whether EM converged (S, K).
     """
     w0, m0, v0, earlier_log_l = earlier
     new_values, new_counts, lengths = added
-    tol, max_iter, floor, race = settings
+    tol, max_iter, floor = settings
     w, m, v, log_l, converged = _run(
         "warm_sweep",
         values,
@@ -172,7 +172,6 @@ def warm_sweep(  # noqa: PLR0913, PLR0917 - a group's arrays, its earlier fits, 
         float(tol),
         int(max_iter),
         float(floor),
-        int(race),
     )
     return (w, m, v), log_l, converged
 

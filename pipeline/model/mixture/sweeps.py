@@ -15,7 +15,7 @@ import numpy as np
 
 from pipeline.model.mixture import MixtureConfig
 from pipeline.model.mixture import kernel as em_kernel
-from pipeline.model.mixture.em import _RACE, _batched_em, _e_step, _race, _Sweep, _sweep
+from pipeline.model.mixture.em import _batched_em, _e_step, _race, _Sweep, _sweep
 from pipeline.model.mixture.groups import FloatArray, IntArray, _Group
 from pipeline.model.mixture.starts import _dp_partitions, _hard_start, _lloyd
 
@@ -131,7 +131,7 @@ def _fit_group_warm(
             top,
             hopeful,
             (new_values, new_counts, lengths),
-            (config.tol, config.max_iter, config.min_std**2, _RACE),
+            (config.tol, config.max_iter, config.min_std**2),
         )
         return [
             _sweep(
