@@ -11,11 +11,13 @@ import json
 from collections.abc import Callable
 from functools import cache
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import fastjsonschema
-from jsonschema import Draft202012Validator
-from jsonschema.exceptions import ValidationError, best_match
+
+if TYPE_CHECKING:
+    from jsonschema import Draft202012Validator
+    from jsonschema.exceptions import ValidationError
 
 __all__ = [
     "json_artefact_kinds",
@@ -81,6 +83,10 @@ def _check(name: str) -> Callable[[Any], Any]:
 
 @cache
 def _validator(name: str) -> Draft202012Validator:
+    # Only a document that breaks its contract needs jsonschema: its import (0.1 s)
+    # would otherwise land on every command that reads or writes a JSON artefact.
+    from jsonschema import Draft202012Validator  # noqa: PLC0415
+
     return Draft202012Validator(load_json_contract(name))
 
 
@@ -97,6 +103,8 @@ def schema_error(doc: Any, name: str) -> ValidationError | None:  # noqa: ANN401
     try:
         _check(name)(doc)
     except fastjsonschema.JsonSchemaException:
+        from jsonschema.exceptions import best_match  # noqa: PLC0415 - see _validator
+
         error: ValidationError | None = best_match(_validator(name).iter_errors(doc))
         return error
     return None

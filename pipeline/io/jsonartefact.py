@@ -15,9 +15,7 @@ import sys
 from collections.abc import Iterable
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
-from typing import Any, Final
-
-from jsonschema.exceptions import ValidationError
+from typing import TYPE_CHECKING, Any, Final
 
 from pipeline.errors import InputError
 from pipeline.io.atomic import atomic_output
@@ -27,6 +25,9 @@ from pipeline.io.contracts import (
     schema_error,
 )
 from pipeline.io.files import read_whole
+
+if TYPE_CHECKING:
+    from jsonschema.exceptions import ValidationError
 
 __all__ = [
     "artefact_tag",

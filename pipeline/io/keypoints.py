@@ -25,12 +25,12 @@ from numpy.typing import NDArray
 from pipeline.errors import InputError
 from pipeline.io.atomic import atomic_output
 from pipeline.io.contracts import load_json_contract
-from pipeline.io.messages import format_seconds
 from pipeline.io.observations import Coded, Observations, numpy_of
 from pipeline.io.records import Rejected, Segment
 from pipeline.io.table_contracts import table_schema, table_tag
 from pipeline.io.tables import read_tagged_table
 from pipeline.model.actions import HANDS, action_id
+from pipeline.model.timebase import format_seconds
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -16,7 +16,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from pipeline.defaults import DEFAULT_TOPIC
 from pipeline.io.contracts import schema_error, schemas_dir
 from pipeline.model.actions import Observation
-from pipeline.model.timebase import NS_PER_S
+from pipeline.model.timebase import NS_PER_S, format_seconds
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
@@ -57,19 +57,6 @@ def ns_from_time(sec: int, nsec: int) -> int:
     1500000000
     """
     return sec * NS_PER_S + nsec
-
-
-def format_seconds(ns: int) -> str:
-    """Return nanoseconds as an exact decimal number of seconds.
-
-    >>> format_seconds(1_500_000_000)
-    '1.500000000'
-    >>> format_seconds(-1)
-    '-0.000000001'
-    """
-    sign = "-" if ns < 0 else ""
-    sec, nsec = divmod(abs(ns), NS_PER_S)
-    return f"{sign}{sec}.{nsec:09d}"
 
 
 def _msg_text(*parts: str) -> str:

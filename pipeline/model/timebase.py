@@ -8,10 +8,31 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["FRAME_RATES", "NS_DECIMALS", "NS_PER_S", "frame_to_ns", "label_resolution"]
+__all__ = [
+    "FRAME_RATES",
+    "NS_DECIMALS",
+    "NS_PER_S",
+    "format_seconds",
+    "frame_to_ns",
+    "label_resolution",
+]
 
 NS_PER_S: Final = 1_000_000_000
 NS_DECIMALS: Final = 9  # decimals of a second in a nanosecond
+
+
+def format_seconds(ns: int) -> str:
+    """Return nanoseconds as an exact decimal number of seconds.
+
+    >>> format_seconds(1_500_000_000)
+    '1.500000000'
+    >>> format_seconds(-1)
+    '-0.000000001'
+    """
+    sign = "-" if ns < 0 else ""
+    sec, nsec = divmod(abs(ns), NS_PER_S)
+    return f"{sign}{sec}.{nsec:09d}"
+
 
 FRAME_RATES: Final = (
     10,
