@@ -55,12 +55,7 @@ class _Group:
         n = counts.sum(axis=1)
         shift = np.einsum("sl,sl->s", values, counts) / n
         x = np.where(counts > 0, values - shift[:, None], 0.0)
-        pad = ((0, 0), (1, 0))
-        prefix = (
-            np.pad(np.cumsum(counts, axis=1), pad),
-            np.pad(np.cumsum(counts * x, axis=1), pad),
-            np.pad(np.cumsum(counts * x * x, axis=1), pad),
-        )
+        prefix = (_prefix(counts), _prefix(counts * x), _prefix(counts * x * x))
         distinct = np.count_nonzero(counts, axis=1).astype(np.intp)
         return cls(index, x, counts, distinct, n, shift, prefix)
 
@@ -84,6 +79,37 @@ class _Group:
             self.shift[which],
             (p0[which], p1[which], p2[which]),
         )
+
+
+def _prefix(a: FloatArray) -> FloatArray:
+    """(S, L + 1) the prefix sums of each row of ``a`` (S, L), from 0."""
+    out = np.zeros((a.shape[0], a.shape[1] + 1))
+    np.cumsum(a, axis=1, out=out[:, 1:])
+    return out
+
+
+def _sorted_sets(sets: Sequence[NDArray[np.float64]]) -> tuple[FloatArray, IntArray]:
+    """Each set's samples sorted, set after set, and the size of each set.
+
+    Sets of one size are sorted as the rows of one array: a learning step sorts hundreds
+    of sets of the same size (every pair's four differences), and a call per set cost
+    more than the sorting. Each row goes through the same sort as the set alone would,
+    so the values come out the same.
+    """
+    arrays = [np.asarray(x, dtype=np.float64).ravel() for x in sets]
+    n = np.array([x.size for x in arrays], dtype=np.intp)
+    out = np.empty(int(n.sum()))
+    offsets = np.cumsum(n) - n
+    by_size = np.argsort(n, kind="stable")
+    edges = np.flatnonzero(np.diff(n[by_size])) + 1
+    for members in np.split(by_size, edges) if arrays else []:
+        size = int(n[members[0]])
+        if len(members) == 1:
+            out[offsets[members[0]] : offsets[members[0]] + size] = np.sort(arrays[members[0]])
+            continue
+        rows = np.sort(np.stack([arrays[i] for i in members.tolist()]), axis=1)
+        out[offsets[members][:, None] + np.arange(size)] = rows
+    return out, n
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,19 +137,16 @@ class _Reduced:
         Raises:
             ValueError: A set is empty or holds a non-finite value.
         """
-        # Sorting each small set is faster than one lexsort of all (set, value) pairs.
-        flat = [np.sort(np.asarray(x, dtype=np.float64).ravel()) for x in sets]
-        n = np.array([x.size for x in flat], dtype=np.intp)
-        x = np.concatenate(flat) if flat else np.zeros(0)
+        x, n = _sorted_sets(sets)
         if (n == 0).any() or not np.all(np.isfinite(x)):
             msg = "a mixture needs at least one sample, all finite"
             raise ValueError(msg)
-        owner = np.repeat(np.arange(len(flat)), n)
+        owner = np.repeat(np.arange(len(n)), n)
         first = np.ones(len(x), dtype=bool)
         first[1:] = (x[1:] != x[:-1]) | (owner[1:] != owner[:-1])
         starts = np.flatnonzero(first)
         counts = np.diff(np.append(starts, len(x))).astype(np.float64)
-        distinct = np.bincount(owner[starts], minlength=len(flat)).astype(np.intp)
+        distinct = np.bincount(owner[starts], minlength=len(n)).astype(np.intp)
         offsets = np.concatenate([[0], np.cumsum(distinct)]).astype(np.intp)
         return cls(x[starts], counts, offsets, distinct, n)
 

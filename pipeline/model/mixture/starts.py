@@ -55,8 +55,10 @@ def _run_sums(
     prefix: tuple[FloatArray, FloatArray, FloatArray], bounds: IntArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(M, k) count, sum and sum of squares of each run from (M, L + 1) prefix sums."""
+    # Plain fancy indexing: take_along_axis builds the same index anew for each call.
+    rows = np.arange(len(bounds))[:, None]
     lo, hi = bounds[:, :-1], bounds[:, 1:]
-    p0, p1, p2 = (np.take_along_axis(p, hi, 1) - np.take_along_axis(p, lo, 1) for p in prefix)
+    p0, p1, p2 = (p[rows, hi] - p[rows, lo] for p in prefix)
     return p0, p1, p2
 
 
