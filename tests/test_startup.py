@@ -34,8 +34,10 @@ atexit.register(_report)
 """
 
 
-def _heavy_imports(code: str, *args: str) -> tuple[list[str], subprocess.CompletedProcess[str]]:
-    script = _PROBE.format(heavy=HEAVY, code=code)
+def _heavy_imports(
+    code: str, *args: str, heavy: tuple[str, ...] = HEAVY
+) -> tuple[list[str], subprocess.CompletedProcess[str]]:
+    script = _PROBE.format(heavy=heavy, code=code)
     done = subprocess.run(
         [sys.executable, "-c", script, *args], capture_output=True, text=True, check=False
     )
@@ -103,12 +105,19 @@ def test_fit_reads_learns_and_writes_without_pandas(tmp_path: Path) -> None:
     extract([tmp_path / "labels.csv"], table, show_progress=False)
     out = tmp_path / "apkm.json"
     found, done = _heavy_imports(
-        "from pipeline.cli import main; main()", "fit", str(table), "-o", str(out)
+        "from pipeline.cli import main; main()",
+        "fit",
+        str(table),
+        "-o",
+        str(out),
+        heavy=(*HEAVY, "jsonschema"),
     )
     assert done.returncode == 0, done.stderr
     assert out.is_file()
     assert {"numpy", "pyarrow"} <= set(found)
-    assert "pandas" not in found
+    # Nor the recordings' libraries, nor jsonschema: a valid artefact needs only
+    # fastjsonschema's verdict, and jsonschema only explains a broken one.
+    assert not {"pandas", "rosbags", "mcap", "jsonschema"} & set(found)
 
 
 def test_the_package_names_resolve_on_first_use() -> None:
