@@ -92,33 +92,48 @@ class Network:
             journal.extend(changed)
         return emptied
 
-    def _propagate(self, i: int, j: int, journal: list[Any]) -> frozenset[int] | None:
+    def _propagate(  # noqa: C901 - the two triangles written out, below
+        self, i: int, j: int, journal: list[Any]
+    ) -> frozenset[int] | None:
         """PC-2 from the narrowed edge (i, j); the support of an emptied edge, if any."""
         n, masks, support = len(self.nodes), self.masks, self.support
         queue, queued = deque([(i, j)]), {(i, j)}
         while queue:
             i, j = queue.popleft()
             queued.discard((i, j))
+            # (i, j) was narrowed, so it is never ALL, and no triangle below changes it.
+            ij, why_ij = masks[i * n + j], support[i * n + j]
             for k in range(n):
-                if k in (i, j):  # a tuple: building a set each time cost a tenth
+                if k in (i, j):
                     continue
-                # The two triangles through (i, j): (i, k) via j and (k, j) via i. A
-                # composition with an unconstrained edge is unconstrained: no change.
-                for p, mid, q in ((i, j, k), (k, i, j)):
-                    left, right = masks[p * n + mid], masks[mid * n + q]
-                    if ALL in (left, right):
-                        continue
-                    old = masks[p * n + q]
-                    new = old & _compose(left, right)
-                    if new == old:
-                        continue
-                    why = support[p * n + q] | support[p * n + mid] | support[mid * n + q]
-                    if new == 0:
-                        return why
-                    self._set(p, q, new, why, journal)
-                    if (p, q) not in queued and (q, p) not in queued:
-                        queue.append((p, q))
-                        queued.add((p, q))
+                # The two triangles through (i, j): (i, k) via j, then (k, j) via i, the
+                # second reading what the first changed. A composition with an
+                # unconstrained edge is unconstrained: no change. Written out rather
+                # than looped over: this is the innermost loop of every greedy choice.
+                right = masks[j * n + k]
+                if right != ALL:
+                    old = masks[i * n + k]
+                    new = old & _compose(ij, right)
+                    if new != old:
+                        why = support[i * n + k] | why_ij | support[j * n + k]
+                        if new == 0:
+                            return why
+                        self._set(i, k, new, why, journal)
+                        if (i, k) not in queued and (k, i) not in queued:
+                            queue.append((i, k))
+                            queued.add((i, k))
+                left = masks[k * n + i]
+                if left != ALL:
+                    old = masks[k * n + j]
+                    new = old & _compose(left, ij)
+                    if new != old:
+                        why = support[k * n + j] | support[k * n + i] | why_ij
+                        if new == 0:
+                            return why
+                        self._set(k, j, new, why, journal)
+                        if (k, j) not in queued and (j, k) not in queued:
+                            queue.append((k, j))
+                            queued.add((k, j))
         return None
 
 
