@@ -107,5 +107,8 @@ def relation_counts_of(
 
 def frequencies(counts: NDArray[np.int64]) -> dict[Relation, float]:
     """Each relation's share of ``counts`` (all 0 if there are none): symbolic degrees."""
-    total = int(counts.sum())
-    return {r: (int(counts[i]) / total if total else 0.0) for i, r in enumerate(RELATIONS)}
+    held = counts.tolist()  # Python ints: a numpy scalar apiece cost more than the sum
+    total = sum(held)
+    if not total:
+        return dict.fromkeys(RELATIONS, 0.0)
+    return {r: c / total for r, c in zip(RELATIONS, held, strict=True)}

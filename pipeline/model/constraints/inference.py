@@ -102,11 +102,21 @@ def pair_degrees(
 
 
 _ALL: Final = operator.itemgetter(*RELATIONS)  # the degrees of all 13, in RELATIONS order
-_EVERY: Final = frozenset(RELATIONS)
 
 
-def _some(degrees: Mapping[Relation, float]) -> list[float]:
-    """The degree of each relation in RELATIONS order, 0 for one not given."""
+def _degrees_in_order(degrees: Mapping[Relation, float]) -> tuple[float, ...] | list[float]:
+    """The degree of each relation in RELATIONS order, 0 for one not given.
+
+    A tuple when all 13 are given (the learner's case, read by one ``itemgetter``), a
+    list otherwise.
+    """
+    if len(degrees) == len(RELATIONS):
+        try:
+            found: tuple[float, ...] = _ALL(degrees)
+        except KeyError:  # 13 keys, but not the 13 relations
+            pass
+        else:
+            return found
     return [degrees.get(r, 0.0) for r in RELATIONS]
 
 
@@ -123,11 +133,12 @@ def _candidates(degrees: Sequence[PairDegrees], tau: float) -> list[STTC]:
         # This runs for every pair at every step of a learning scenario: the bounds are
         # checked in C (min, max, and a sum that a NaN turns into NaN), and a relation is
         # looked at one by one only to name the one that is out of range.
-        held = given.values()
+        values = _degrees_in_order(given)
+        # All 13 given: the tuple holds every value and is the faster to walk.
+        held = values if isinstance(values, tuple) else given.values()
         if given and not (min(held) >= 0.0 and max(held) <= 1.0 and sum(held) >= 0.0):
             for r, d in given.items():
                 check_fraction(f"degree of {pd.a1} {r} {pd.a2}", d)
-        values = list(_ALL(given)) if given.keys() == _EVERY else _some(given)
         degree = float(max(values))
         if degree >= tau and degree > 0.0:  # a pair without evidence proposes nothing
             # index finds the first of equal degrees: ties go to the earlier of RELATIONS.
