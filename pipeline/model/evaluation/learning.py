@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -228,6 +228,10 @@ class _Growing:
         return self._buffer[:, : self._length]
 
 
+# The range of a pair not seen before: the first block's own range is kept as it is.
+_NO_RANGE: Final = (np.full(4, np.inf), np.full(4, -np.inf))
+
+
 class Learner:
     """The model of the demonstrations seen so far, grown one demonstration at a time.
 
@@ -266,9 +270,8 @@ class Learner:
                 self._blocks[pair].append(block[pair])
             else:
                 self._blocks[pair] = _Growing(block[pair])
-        samples = {pair: self._samples(pair) for pair in grown}
         if "apkm" in self._degrees and grown:
-            table = self._fit(grown, samples)
+            table = self._fit(grown)
             components = Components.of_table(table.weights, table.means, table.stds, table.k)
             support = self._grown_support(grown, block)
             rows = allen_degrees_of_components(
@@ -288,30 +291,26 @@ class Learner:
     ) -> FloatArray:
         """(4P, 2) the least and greatest difference of each set of ``grown`` now.
 
-        Each pair's range grows by the range of its rows ``block`` added.
+        Each pair's range grows by the range of its rows ``block`` added: all pairs'
+        at once, by ``reduceat`` over their columns side by side.
         """
-        lows, highs = [], []
-        for pair in grown:
-            added = block[pair]
-            low, high = added.min(axis=1), added.max(axis=1)
-            if pair in self._support:
-                before = self._support[pair]
-                low, high = np.minimum(low, before[0]), np.maximum(high, before[1])
-            self._support[pair] = (low, high)
-            lows.append(low)
-            highs.append(high)
-        return np.stack([np.concatenate(lows), np.concatenate(highs)], axis=1)
+        widths = [block[pair].shape[1] for pair in grown]  # each at least 1
+        added = np.concatenate([block[pair] for pair in grown], axis=1)
+        starts = np.cumsum(widths) - widths
+        low = np.minimum.reduceat(added, starts, axis=1).T  # (P, 4)
+        high = np.maximum.reduceat(added, starts, axis=1).T
+        seen = [pair in self._support for pair in grown]
+        if any(seen):
+            before = np.array([self._support.get(pair, _NO_RANGE) for pair in grown])
+            low, high = np.minimum(low, before[:, 0]), np.maximum(high, before[:, 1])
+        for pair, least, greatest in zip(grown, low, high, strict=True):
+            self._support[pair] = (least, greatest)
+        return np.stack([low.ravel(), high.ravel()], axis=1)
 
-    def _samples(self, pair: Pair) -> dict[Keypoints, NDArray[np.float64]]:
-        return dict(zip(KEYPOINTS, self._blocks[pair].rows(), strict=True))
-
-    def _fit(
-        self,
-        grown: Sequence[Pair],
-        samples: Mapping[Pair, Mapping[Keypoints, NDArray[np.float64]]],
-    ) -> MixtureTable:
+    def _fit(self, grown: Sequence[Pair]) -> MixtureTable:
         """Fit the sets of ``grown``; their mixtures, pair after pair, in KEYPOINTS order."""
-        sets = [samples[pair][k] for pair in grown for k in KEYPOINTS]
+        # A pair's rows are its four differences in KEYPOINTS order.
+        sets = [row for pair in grown for row in self._blocks[pair].rows()]
         config = self.config
         if config.fitter is not None:
             fitted = config.fitter(sets, config.mixture)

@@ -184,7 +184,7 @@ def _results(
     chosen = tables[:, every, picks]
     beyond = np.arange(top)[None, :] > picks[:, None]
     order = np.argsort(np.where(beyond, np.inf, chosen[1]), axis=1, kind="stable")
-    weights, means, variances = (np.take_along_axis(t, order, axis=1) for t in chosen)
+    weights, means, variances = chosen[:, every[:, None], order]
     rows = group.index
     table.weights[rows], table.means[rows], table.stds[rows] = weights, means, np.sqrt(variances)
     table.k[rows], table.n[rows] = picks + 1, group.n
@@ -281,7 +281,8 @@ def fit_sweep_table(
     if not config.min_std > 0 or config.max_components < 1:
         msg = f"need min_std > 0 and max_components >= 1, got {config}"
         raise ValueError(msg)
-    reduced = _Reduced.of(sets)
+    arrays = [np.asarray(x, dtype=np.float64).ravel() for x in sets]
+    reduced = _Reduced.of(arrays)
     if previous is not None and len(previous.n) != len(sets):
         msg = f"need one previous fit (or none) per set, got {len(previous.n)} for {len(sets)}"
         raise ValueError(msg)
@@ -305,8 +306,7 @@ def fit_sweep_table(
             else:
                 earlier = previous.take(rows)
                 added = [
-                    np.asarray(sets[i], dtype=np.float64).ravel()[n:]
-                    for i, n in zip(rows.tolist(), earlier.n.tolist(), strict=True)
+                    arrays[i][n:] for i, n in zip(rows.tolist(), earlier.n.tolist(), strict=True)
                 ]
             sweeps = _fit_planned(plan, group, earlier, added, config, compiled)
             if plan != "warm":
