@@ -339,6 +339,10 @@ def _h(figures: Figures) -> list[str]:
     h = figures["h"]
     warm = ", ".join(f"{m} {n}" for m, n in sorted(h["correct_at_last_step"].items()))
     cold = ", ".join(f"{m} {n}" for m, n in sorted(h["cold_correct_at_last_step"].items()))
+    # Per scenario, --cold against the warm run: a ratio within one run, which the
+    # machine's speed on the day (seen to vary by half) leaves alone.
+    per_cold = h["cold_seconds"] / h["cold_scenarios"]
+    per_warm = h["seconds"] / h["scenarios"]
     return [
         (
             f"(h) ttm-pipe evaluate motor_disassembly, {h['scenarios']} scenarios x "
@@ -347,7 +351,8 @@ def _h(figures: Figures) -> list[str]:
         ),
         (
             f"    its first {h['cold_scenarios']} scenarios with --cold: "
-            f"{_s(h['cold_seconds'])}; mean precision and recall of every step differ by at "
+            f"{_s(h['cold_seconds'])} ({_x(per_cold / per_warm)} the warm run's time a "
+            f"scenario); mean precision and recall of every step differ by at "
             f"most {h['largest_precision_gap']:.4f} and {h['largest_recall_gap']:.4f} "
             f"(bar {h['bar']}); correct at the last step: warm {warm}, cold {cold}"
         ),

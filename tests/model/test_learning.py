@@ -102,7 +102,8 @@ def test_warm_fits_are_no_worse_than_scikit_learn_on_most_sets(prepared: Prepare
     for index in scenario_order(30, 30, seed=0, scenario=1):
         learner.add(index)
     pairs = sorted(learner._mixtures)  # noqa: SLF001 - the pairs the learner fitted
-    sets = [learner._samples(p)[k] for p in pairs for k in KEYPOINTS]  # noqa: SLF001
+    # Each pair's buffer holds its differences in KEYPOINTS order, one row each.
+    sets = [row for p in pairs for row in learner._blocks[p].rows()]  # noqa: SLF001
     warm = [learner.mixtures(*p)[k] for p in pairs for k in KEYPOINTS]
     reference = fit_each(sets, MixtureConfig())
     ours = np.array([bic(x, m) for x, m in zip(sets, warm, strict=True)])
