@@ -228,7 +228,7 @@ class _Growing:
         return self._buffer[:, : self._length]
 
 
-# The range of a pair not seen before: the first block's own range is kept as it is.
+# The range of a pair not seen before: widening it by a block gives the block's range.
 _NO_RANGE: Final = (np.full(4, np.inf), np.full(4, -np.inf))
 
 
@@ -299,10 +299,8 @@ class Learner:
         starts = np.cumsum(widths) - widths
         low = np.minimum.reduceat(added, starts, axis=1).T  # (P, 4)
         high = np.maximum.reduceat(added, starts, axis=1).T
-        seen = [pair in self._support for pair in grown]
-        if any(seen):
-            before = np.array([self._support.get(pair, _NO_RANGE) for pair in grown])
-            low, high = np.minimum(low, before[:, 0]), np.maximum(high, before[:, 1])
+        before = np.array([self._support.get(pair, _NO_RANGE) for pair in grown])  # (P, 2, 4)
+        low, high = np.minimum(low, before[:, 0]), np.maximum(high, before[:, 1])
         for pair, least, greatest in zip(grown, low, high, strict=True):
             self._support[pair] = (least, greatest)
         return np.stack([low.ravel(), high.ravel()], axis=1)

@@ -123,9 +123,9 @@ def em(values, counts, distinct, rows, owner, w0, m0, v0, tol, max_iter, floor, 
     hi = np.empty(k, dtype=np.intp)
     d = np.empty((k, length))
     total = np.empty(length)
-    a = np.empty(lo.shape[0])
-    b = np.empty(lo.shape[0])
-    e = np.empty(lo.shape[0])
+    a = np.empty(k)
+    b = np.empty(k)
+    e = np.empty(k)
     log_l = np.full(models, -np.inf)
     first = np.full(models, -np.inf)
     converged = np.zeros(models, dtype=np.bool_)
@@ -214,9 +214,9 @@ def warm_sweep(
     hi = np.empty(size_k, dtype=np.intp)
     d = np.empty((size_k, length))
     total = np.empty(length)
-    a = np.empty(lo.shape[0])
-    b = np.empty(lo.shape[0])
-    e = np.empty(lo.shape[0])
+    a = np.empty(size_k)
+    b = np.empty(size_k)
+    e = np.empty(size_k)
     for s in range(sets):
         x, c, size = values[s], counts[s], distinct[s]
         n = 0.0

@@ -88,15 +88,14 @@ def _prefix(a: FloatArray) -> FloatArray:
     return out
 
 
-def _sorted_sets(sets: Sequence[NDArray[np.float64]]) -> tuple[FloatArray, IntArray]:
-    """Each set's samples sorted, set after set, and the size of each set.
+def _sorted_sets(arrays: Sequence[FloatArray]) -> tuple[FloatArray, IntArray]:
+    """Each set's samples (1-D float64 arrays) sorted, set after set, and each set's size.
 
     Sets of one size are sorted as the rows of one array: a learning step sorts hundreds
     of sets of the same size (every pair's four differences), and a call per set cost
     more than the sorting. Each row goes through the same sort as the set alone would,
     so the values come out the same.
     """
-    arrays = [np.asarray(x, dtype=np.float64).ravel() for x in sets]
     n = np.array([x.size for x in arrays], dtype=np.intp)
     out = np.empty(int(n.sum()))
     offsets = np.cumsum(n) - n
@@ -131,8 +130,10 @@ class _Reduced:
     n: IntArray
 
     @classmethod
-    def of(cls, sets: Sequence[NDArray[np.float64]]) -> _Reduced:
+    def of(cls, sets: Sequence[FloatArray]) -> _Reduced:
         """The distinct values and counts of each set (as ``np.unique`` of each).
+
+        Each set is a 1-D float64 array (``fit_sweep_table`` converts its input once).
 
         Raises:
             ValueError: A set is empty or holds a non-finite value.
