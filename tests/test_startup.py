@@ -1,7 +1,7 @@
 """Start-up: a command imports only what it uses.
 
 ``--help``, ``--version`` and an error in the command line must not pay for numpy,
-pandas, pyarrow, scikit-learn, scipy or matplotlib (seconds on a 2-core machine):
+pandas, pyarrow, scikit-learn, scipy, matplotlib or pydantic (seconds on a 2-core machine):
 each command imports its stage when it runs. Checked in a fresh interpreter, since
 this test process has long imported them all.
 """
@@ -19,7 +19,18 @@ from conftest import pouring_demo
 from pipeline.io.writers import write_csv
 from pipeline.stages.extract import extract
 
-HEAVY = ("numpy", "pandas", "pyarrow", "sklearn", "scipy", "matplotlib", "rosbags", "mcap")
+# pydantic: what typer 0.29 converts every option through, 0.2 s a command (pyproject.toml).
+HEAVY = (
+    "numpy",
+    "pandas",
+    "pyarrow",
+    "sklearn",
+    "scipy",
+    "matplotlib",
+    "rosbags",
+    "mcap",
+    "pydantic",
+)
 
 # Run ``code`` and print, at exit (after typer's SystemExit too), which heavy packages
 # were imported and the command's stderr stays the command's.

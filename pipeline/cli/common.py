@@ -92,12 +92,11 @@ def _one_line_usage_errors() -> Iterator[None]:
 def _as_ours(text: str) -> str:
     """A message of click as ours read: no capital after ``error:`` or the first colon.
 
-    >>> _as_ours("Invalid value for '--tau': Input should be a valid number.")
-    "invalid value for '--tau': input should be a valid number"
+    >>> _as_ours("Invalid value for '--tau': 'abc' is not a valid float.")
+    "invalid value for '--tau': 'abc' is not a valid float"
     """
     head, sep, tail = text.strip().rstrip(".").partition(": ")
-    # "Value error, ": how pydantic, which converts typer's values, starts some reasons.
-    return _lower_first(head) + sep + _lower_first(tail.removeprefix("Value error, "))
+    return _lower_first(head) + sep + _lower_first(tail)
 
 
 def _lower_first(text: str) -> str:
