@@ -62,11 +62,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeline.model.mixture import Mixture, MixtureConfig, bic
-from pipeline.model.mixture.em import _batched_em, _Sweep
+from pipeline.model.mixture.em import _batched_em, _bic, _Sweep
 from pipeline.model.mixture.groups import FloatArray, IntArray, _Group, _Reduced
 from pipeline.model.mixture.sweeps import (
     _COLD_BELOW,
     _REFIT_GROWTH,
+    _REFIT_WITHIN,
     FitState,
     SweepFits,
     _fit_group,
@@ -361,9 +362,22 @@ def _fit_planned(  # noqa: PLR0913, PLR0917 - warm fits need the earlier fits an
         return _fit_group(group, config, compiled)
     if plan == "warm":
         return _fit_group_warm(group, earlier, added, config, compiled)
-    cold = _fit_group(group, config, compiled)
     warm = _fit_group_warm(group, earlier, added, config, compiled)
+    cold = _fit_group(group, config, compiled, upto=_contending(warm, len(group.index)))
     return [_better(a, b) for a, b in zip(cold, warm, strict=True)]
+
+
+def _contending(sweeps: Sequence[_Sweep], size: int) -> IntArray:
+    """(S,) the largest N of each set whose BIC is within :data:`_REFIT_WITHIN` of its best.
+
+    A refit looks for the optimum warm starts may have missed; an N far behind the
+    set's best in its warm fit would need a cold fit that much better to matter.
+    """
+    scores = np.full((size, len(sweeps)), np.inf)
+    for k, sweep in enumerate(sweeps, start=1):
+        scores[sweep.first :, k - 1] = sweep.bic
+    near = scores <= scores.min(axis=1, keepdims=True) + _REFIT_WITHIN
+    return (near.shape[1] - np.argmax(near[:, ::-1], axis=1)).astype(np.intp)
 
 
 def _polish(
@@ -398,7 +412,7 @@ def _polish(
             tight,
             compiled,
         )
-        refit = -2.0 * log_l + (3 * k - 1) * np.log(group.n[chosen + sweep.first])
+        refit = _bic(log_l, k, group.n[chosen + sweep.first])
         better = refit < sweep.bic[chosen]
         take = chosen[better]
         new_params = tuple(p.copy() for p in sweep.params)

@@ -230,9 +230,16 @@ def _batched_em(  # noqa: PLR0913, PLR0917 - a batch's arrays, and how to run EM
     return (weights, means, variances), log_l, converged
 
 
+def _bic(log_l: FloatArray, k: int, n: IntArray) -> FloatArray:
+    """The BIC of k-component fits of log-likelihoods ``log_l`` to sets of ``n`` samples.
+
+    The batched form of :func:`pipeline.model.mixture.bic`: 3k - 1 free parameters.
+    """
+    return -2.0 * log_l + (3 * k - 1) * np.log(n)
+
+
 def _sweep(group: _Group, first: int, fit: tuple[Params, FloatArray, BoolArray]) -> _Sweep:
     """The :class:`_Sweep` of one fit per set ``first ..`` of ``group``."""
     (weights, means, variances), log_l, converged = fit
     k = weights.shape[1]
-    bic_k = -2.0 * log_l + (3 * k - 1) * np.log(group.n[first:])
-    return _Sweep(first, (weights, means, variances), converged, bic_k)
+    return _Sweep(first, (weights, means, variances), converged, _bic(log_l, k, group.n[first:]))

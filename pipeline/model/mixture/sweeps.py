@@ -15,8 +15,8 @@ import numpy as np
 
 from pipeline.model.mixture import MixtureConfig
 from pipeline.model.mixture import kernel as em_kernel
-from pipeline.model.mixture.em import _batched_em, _e_step, _race, _Sweep, _sweep
-from pipeline.model.mixture.groups import FloatArray, IntArray, _Group
+from pipeline.model.mixture.em import _batched_em, _bic, _e_step, _race, _Sweep, _sweep
+from pipeline.model.mixture.groups import BoolArray, FloatArray, IntArray, Params, _Group
 from pipeline.model.mixture.starts import _dp_partitions, _hard_start, _lloyd
 
 # Warm starts (fit_sweeps): a set is also fitted cold while it has fewer samples than
@@ -38,16 +38,28 @@ _REFIT_GROWTH: Final = 1.25
 _HOPELESS: Final = 10.0
 
 
+# A refit (warm and cold both) fits each set cold only up to its largest N whose warm
+# BIC is within this of the set's best: a cold fit looks for an optimum the warm start
+# missed, and an N that far behind (the scale of _HOPELESS) rarely has one. The cold
+# fits of every N had cost most of a refit (2.7 s of a 5.7 s motor scenario, 1.0 s
+# with this); the evaluation tables, clean and noisy, came out the same.
+_REFIT_WITHIN: Final = 10.0
+
+
 def _fit_k(
     group: _Group,
-    first: int,
+    chosen: IntArray,
     candidates: list[IntArray],
     config: MixtureConfig,
     compiled: bool = False,
-) -> _Sweep:
-    """Fit k components to the sets ``first ..`` of ``group`` from each candidate start.
+) -> tuple[Params, FloatArray, BoolArray]:
+    """Fit k components to the sets ``chosen`` of ``group`` from each candidate start.
 
-    ``candidates`` are partitions, each (S - first, k + 1), in order of preference.
+    ``candidates`` are partitions, each (len(chosen), k + 1), in order of preference.
+
+    Returns:
+        Per chosen set, the fit of the start that led the race: its parameters, its
+        log-likelihood and whether its EM converged.
     """
     stacked = np.stack(candidates)
     # A start that repeats an earlier one would repeat its EM.
@@ -56,34 +68,70 @@ def _fit_k(
         for earlier in range(c):
             new[c] &= np.any(stacked[c] != stacked[earlier], axis=1)
     owner, which = np.nonzero(new.T)  # the models, by set, then by start
-    rows = owner + first
+    rows = chosen[owner]
     p0, p1, p2 = (p[rows] for p in group.prefix)
     start = _hard_start((p0, p1, p2), stacked[which, owner], config.min_std**2)
     params, log_l, converged = _batched_em(group, rows, start, owner, config, compiled)
     best = ~_race(owner, log_l)  # one per set, in set order
-    chosen = (params[0][best], params[1][best], params[2][best])
-    return _sweep(group, first, (chosen, log_l[best], converged[best]))
+    return (params[0][best], params[1][best], params[2][best]), log_l[best], converged[best]
 
 
-def _fit_group(group: _Group, config: MixtureConfig, compiled: bool = False) -> list[_Sweep]:
-    """Fit every N of every set of ``group``; element N - 1 holds the fits with N."""
+def _fit_group(
+    group: _Group, config: MixtureConfig, compiled: bool = False, upto: IntArray | None = None
+) -> list[_Sweep]:
+    """Fit every N of every set of ``group``; element N - 1 holds the fits with N.
+
+    With ``upto``, set s is fitted only for N <= ``upto[s]``; its fits with a larger N
+    are left out (BIC +inf), for a warm fit to stand in for.
+    """
     max_k = int(min(config.max_components, group.distinct[-1]))
-    kmeans, likelihood = _dp_partitions(group, max_k, config.min_std**2, compiled)
+    top = max_k if upto is None else int(np.clip(upto.max(), 1, max_k))
+    kmeans, likelihood = _dp_partitions(group, top, config.min_std**2, compiled)
     sweeps = []
     for k in range(1, max_k + 1):
         # Sets are sorted by their number of distinct values: those that allow k
         # components are a suffix.
         first = int(np.searchsorted(group.distinct, k))
+        tail = np.arange(first, len(group.index))
+        chosen = tail if upto is None else tail[upto[first:] >= k]
+        if chosen.size == 0:
+            sweeps.append(_left_out(group, first, k))
+            continue
         if k == 1:  # one component, one partition
-            candidates = [kmeans[0][first:]]
+            candidates = [kmeans[0][chosen]]
         else:
-            tail = group.rows(np.arange(first, len(group.index)))
             candidates = [
-                _lloyd(tail, kmeans[k - 1][first:], compiled=compiled),
-                likelihood[k - 1][first:],
+                _lloyd(group.rows(chosen), kmeans[k - 1][chosen], compiled=compiled),
+                likelihood[k - 1][chosen],
             ]
-        sweeps.append(_fit_k(group, first, candidates, config, compiled))
+        fit = _fit_k(group, chosen, candidates, config, compiled)
+        if chosen.size == tail.size:
+            sweeps.append(_sweep(group, first, fit))
+        else:
+            sweeps.append(_scattered(group, first, chosen, fit))
     return sweeps
+
+
+def _left_out(group: _Group, first: int, k: int) -> _Sweep:
+    """A sweep of N = k for the sets ``first ..`` that fitted none of them (BIC +inf)."""
+    size = len(group.index) - first
+    params = (np.full((size, k), 1.0 / k), np.zeros((size, k)), np.ones((size, k)))
+    return _Sweep(first, params, np.zeros(size, dtype=bool), np.full(size, np.inf))
+
+
+def _scattered(
+    group: _Group, first: int, chosen: IntArray, fit: tuple[Params, FloatArray, BoolArray]
+) -> _Sweep:
+    """The sweep of the sets ``first ..`` from the fits of the sets ``chosen`` alone."""
+    (weights, means, variances), log_l, converged = fit
+    k = weights.shape[1]
+    out = _left_out(group, first, k)
+    at = chosen - first
+    for whole, part in zip(out.params, (weights, means, variances), strict=True):
+        whole[at] = part
+    out.converged[at] = converged
+    out.bic[at] = _bic(log_l, k, group.n[chosen])
+    return out
 
 
 def _fit_group_warm(
