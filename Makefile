@@ -144,19 +144,23 @@ build/%/timeline.png: build/%/keypoints.parquet
 # build and keeps it only if a second fresh build matches it. Each build: 2 minutes.
 MANIFEST := tests/data/artefacts.sha256
 SINCE    := build/.identical-since
-IDENTICAL = $(BIN)/python tools/identical.py
+# numpy picks its loops by CPU (exp, log and sums differ in the last bits between AVX2
+# and AVX-512), OpenBLAS its kernels: both targets cap them at AVX2 (x86-64-v3, every
+# x86 server since 2013) so that one manifest serves the machines we build on.
+PORTABLE  = NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR" OPENBLAS_CORETYPE=Haswell
+IDENTICAL = $(PORTABLE) $(BIN)/python tools/identical.py
 
 identical: $(STAMP)
 	mkdir -p build && touch $(SINCE)
-	$(MAKE) -B -o $(STAMP) all
+	$(PORTABLE) $(MAKE) -B -o $(STAMP) all
 	$(IDENTICAL) check --manifest $(MANIFEST) --since $(SINCE)
 
 manifest: $(STAMP)
 	mkdir -p build && touch $(SINCE)
-	$(MAKE) -B -o $(STAMP) all
+	$(PORTABLE) $(MAKE) -B -o $(STAMP) all
 	$(IDENTICAL) write --manifest build/artefacts.sha256.new --since $(SINCE)
 	touch $(SINCE)
-	$(MAKE) -B -o $(STAMP) all
+	$(PORTABLE) $(MAKE) -B -o $(STAMP) all
 	$(IDENTICAL) check --manifest build/artefacts.sha256.new --since $(SINCE)
 	mv build/artefacts.sha256.new $(MANIFEST)
 

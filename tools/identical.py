@@ -26,8 +26,12 @@ files byte for byte, and a fit on one core the same ``apkm.json`` and samples as
 files without matplotlib's ``Software`` text and PNG has no date unless asked for; the
 HTML reports carry no time; Parquet and MCAP files name only the versions of the
 libraries that wrote them. Those versions, like the numbers, depend on the installed
-packages: the manifest records the Python version and the SHA-256 of constraints.txt,
-and ``check`` says so when they are not those of the manifest. ``make manifest`` builds
+packages, and on the CPU: numpy's loops for exp, log and sums round differently with
+AVX-512 than with AVX2, and OpenBLAS picks its kernels by CPU (an AVX-512 machine wrote
+20 of the 87 files differently). The make targets cap both at AVX2
+(``NPY_DISABLE_CPU_FEATURES``, ``OPENBLAS_CORETYPE``); the manifest records the Python
+version, the SHA-256 of constraints.txt and the SIMD extensions and kernels in use, and
+``check`` says so when they are not those of the manifest. ``make manifest`` builds
 twice and writes the manifest only if both builds agree, so a new source of variation
 is found when it is made, not when a refactor is checked against it.
 """
@@ -36,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import importlib
 import platform
 import re
 import shutil
@@ -65,6 +70,8 @@ CONSTRAINTS: Final = ROOT / "constraints.txt"
 SOURCES: Final = ("pipeline", "schemas", "sample_logs", "pyproject.toml", "Makefile")
 _LINE: Final = re.compile(r"(?P<sha>[0-9a-f]{64})  (?P<path>\S.*)")
 _CHUNK: Final = 1 << 20
+# The keys of environment(), which a manifest's header records.
+ENVIRONMENT: Final = ("python", "constraints.txt", "numpy dispatch", "openblas")
 DESCRIPTION: Final = "Compare the artefacts of `make all` with a manifest of their SHA-256."
 
 Status = Literal["identical", "different", "missing", "new"]
@@ -129,10 +136,39 @@ def compare(expected: Mapping[str, str], found: Mapping[str, str]) -> dict[str, 
 
 
 def environment() -> dict[str, str]:
-    """What the artefacts' bytes depend on besides the code: Python and the pinned versions."""
+    """What the artefacts' bytes depend on besides the code.
+
+    Python, the pinned versions, and the CPU code numpy and OpenBLAS run: the SIMD
+    extensions numpy dispatches to (``NPY_DISABLE_CPU_FEATURES`` removes some) and
+    OpenBLAS's kernels (``OPENBLAS_CORETYPE``), which round differently.
+    """
     python = f"{platform.python_version()} ({platform.python_implementation()}, "
     python += f"{platform.machine()} {platform.system()})"
-    return {"python": python, "constraints.txt": f"sha256 {sha256_file(CONSTRAINTS)}"}
+    values = (python, f"sha256 {sha256_file(CONSTRAINTS)}", _numpy_dispatch(), _openblas())
+    return dict(zip(ENVIRONMENT, values, strict=True))
+
+
+def _numpy_dispatch() -> str:
+    """The SIMD extensions numpy's loops may use here: its baseline, then those enabled."""
+    # numpy keeps these only in its private module; a version without them says so.
+    try:
+        umath = importlib.import_module("numpy._core._multiarray_umath")
+    except ImportError:
+        return "unknown"
+    features = getattr(umath, "__cpu_features__", {})
+    dispatch = [f for f in getattr(umath, "__cpu_dispatch__", ()) if features.get(f)]
+    return " ".join([*getattr(umath, "__cpu_baseline__", ()), *dispatch]) or "unknown"
+
+
+def _openblas() -> str:
+    """The kernels OpenBLAS chose (``architecture``), as threadpoolctl reports them."""
+    try:
+        import numpy as np  # noqa: F401, PLC0415 - loads the BLAS threadpoolctl inspects
+        from threadpoolctl import threadpool_info  # noqa: PLC0415
+    except ImportError:
+        return "unknown"
+    found = [i for i in threadpool_info() if i.get("internal_api") == "openblas"]
+    return " ".join(sorted({str(i.get("architecture")) for i in found})) or "none"
 
 
 def source() -> str:
@@ -180,7 +216,7 @@ def read_manifest(path: Path) -> Manifest:
     for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
         if line.startswith("#"):
             key, sep, value = line.removeprefix("#").strip().partition(": ")
-            if sep and key in {"python", "constraints.txt"}:
+            if sep and key in ENVIRONMENT:
                 env[key] = value
         elif match := _LINE.fullmatch(line):
             digests[match["path"]] = match["sha"]
