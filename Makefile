@@ -22,6 +22,8 @@ BENCHMARKS := pouring muesli motor_disassembly
 # Benchmarks of repeated actions (README, "Repeated actions"): CSV labels only, learned
 # with --occurrences; build/<benchmark>/plain/ is the same learned without it.
 REPEATS := stirring
+# The noisy benchmarks (sample_logs/noisy/; README, "Label noise").
+NOISY := $(patsubst sample_logs/noisy/%/truth.json,%,$(wildcard sample_logs/noisy/*/truth.json))
 
 .PHONY: all venv lock test check lint format sample-logs figures screenshots sweep accuracy noise-ablation \
 	bench evaluate evaluate-noisy validate batch fuzz fuzz-cases identical manifest clean
@@ -205,7 +207,9 @@ noise-ablation: $$(foreach b,$$(ACCURACY_SETS),build/$$(b)/apkm.json)
 # memory, measured side by side; the report on stdout, its figures in build/bench/bench.json.
 # BENCH_QUICK=1 shrinks it to iterate on; BENCH_FULL=1 runs the scikit-learn reference of
 # the learning scenario at every step instead of every 10th (about 30 minutes more).
-bench: $(STAMP) $(foreach b,$(BENCHMARKS),build/$(b)/keypoints.parquet)
+# Its quality corpus (c) reads the noisy benchmarks and stirring too (bench/quality.py).
+bench: $(STAMP) $(foreach b,$(BENCHMARKS) $(REPEATS),build/$(b)/keypoints.parquet) \
+		$(foreach n,$(NOISY),build/noisy/$(n)/keypoints.parquet)
 	$(BIN)/python bench/bench.py
 
 # Long coverage-guided fuzz runs of extract and of the JSON artefacts and task specs
@@ -242,7 +246,6 @@ $(EVALUATION)/muesli/evaluation.parquet: build/muesli/keypoints.parquet
 # The noisy benchmarks (sample_logs/noisy/, annotation noise of boundary sigma 0.05 ..
 # 0.3 s): NOISY_SCENARIOS learning scenarios each, of 100 demonstrations (all of them
 # where there are fewer), both methods. Their report holds the noise sweep.
-NOISY := $(patsubst sample_logs/noisy/%/truth.json,%,$(wildcard sample_logs/noisy/*/truth.json))
 NOISY_SCENARIOS ?= 10
 NOISY_EVALUATIONS := $(foreach n,$(NOISY),$(EVALUATION)/noisy/$(n)/evaluation.parquet)
 
