@@ -374,6 +374,7 @@ def _targets(figures: Figures) -> list[str]:
     fit_peak = max(r["stages"]["fit"]["peak_kib"] for r in e["runs"]) / 1024
     size = e["runs"][0]["bytes"]["apkm.json"] / 2**20
     corpus = figures["c"]["corpus"]["bic_no_worse"]
+    labelled = figures["c"]["labelled"]["bic_no_worse"]
     rows = [
         ("--help, --version, missing file vs import typer", _x(startup), f"<= {STARTUP_X:g}x",
          startup <= STARTUP_X),
@@ -393,6 +394,8 @@ def _targets(figures: Figures) -> list[str]:
          _s(i["fit_plus_infer_s"]), f"<= {i['target_s']:g} s", i["within_target"]),
         ("BIC no worse than scikit-learn, quality corpus", _pct(corpus),
          f">= {100 * BIC_SHARE:g} %", corpus >= BIC_SHARE),
+        ("  the same on human-like labels", _pct(labelled), f">= {100 * BIC_SHARE:g} %",
+         labelled >= BIC_SHARE),
     ]  # fmt: skip
     width = max(len(r[0]) for r in rows)
     lines = ["targets of the performance issue, from this run:"]

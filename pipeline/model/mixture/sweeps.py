@@ -40,10 +40,12 @@ _HOPELESS: Final = 10.0
 
 # A refit (warm and cold both) fits each set cold only up to its largest N whose warm
 # BIC is within this of the set's best: a cold fit looks for an optimum the warm start
-# missed, and an N that far behind (the scale of _HOPELESS) rarely has one. The cold
-# fits of every N had cost most of a refit (2.7 s of a 5.7 s motor scenario, 1.0 s
-# with this); the evaluation tables, clean and noisy, came out the same.
-_REFIT_WITHIN: Final = 10.0
+# missed, and an N that far behind rarely has one. The cold fits of the larger N are
+# not only lost for this step: they are the next steps' warm starts. 20 left every
+# figure of the clean motor and muesli evaluations (100 scenarios each) as with every
+# N refitted, and took a motor scenario from 3.9 to 3.5 s; 10 took it to 3.25 s but
+# cost one muesli scenario a false positive at two steps.
+_REFIT_WITHIN: Final = 20.0
 
 
 def _fit_k(
