@@ -377,7 +377,8 @@ def _contending(sweeps: Sequence[_Sweep], size: int) -> IntArray:
     for k, sweep in enumerate(sweeps, start=1):
         scores[sweep.first :, k - 1] = sweep.bic
     near = scores <= scores.min(axis=1, keepdims=True) + _REFIT_WITHIN
-    return (near.shape[1] - np.argmax(near[:, ::-1], axis=1)).astype(np.intp)
+    largest: IntArray = (near.shape[1] - np.argmax(near[:, ::-1], axis=1)).astype(np.intp)
+    return largest
 
 
 def _polish(

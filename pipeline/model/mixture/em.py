@@ -230,12 +230,13 @@ def _batched_em(  # noqa: PLR0913, PLR0917 - a batch's arrays, and how to run EM
     return (weights, means, variances), log_l, converged
 
 
-def _bic(log_l: FloatArray, k: int, n: IntArray) -> FloatArray:
+def _bic(log_l: FloatArray, k: int, n: FloatArray) -> FloatArray:
     """The BIC of k-component fits of log-likelihoods ``log_l`` to sets of ``n`` samples.
 
     The batched form of :func:`pipeline.model.mixture.bic`: 3k - 1 free parameters.
     """
-    return -2.0 * log_l + (3 * k - 1) * np.log(n)
+    bic: FloatArray = -2.0 * log_l + (3 * k - 1) * np.log(n)
+    return bic
 
 
 def _sweep(group: _Group, first: int, fit: tuple[Params, FloatArray, BoolArray]) -> _Sweep:
