@@ -17,11 +17,15 @@ from pipeline.model.mixture import kernel as em_kernel
 from pipeline.model.mixture.batched import (
     MixtureTable,
     SweepFits,
+    _contending,
     fit_mixture_batched,
     fit_mixtures,
     fit_sweep_table,
     fit_sweeps,
 )
+from pipeline.model.mixture.em import _Sweep
+from pipeline.model.mixture.groups import _Reduced
+from pipeline.model.mixture.sweeps import _REFIT_WITHIN, _fit_group
 from pipeline.model.relations.allen import KEYPOINTS
 from pipeline.model.relations.fuzzy import point_degrees
 from pipeline.model.timebase import NS_PER_S
@@ -397,3 +401,42 @@ def test_another_system_error_of_a_kernel_is_not_taken_for_an_interrupt(
 
     with pytest.raises(SystemError, match="a bug in a kernel"):
         _lloyd_with(monkeypatch, broken)
+
+
+def test_a_cold_sweep_up_to_n_fits_those_ns_as_the_whole_sweep_and_leaves_out_the_rest() -> None:
+    # The refits of warm starts fit each set cold only up to its N of `upto`: those
+    # fits must be the ones the unrestricted sweep makes (the same starts, the same EM),
+    # and every larger N must be left out (BIC +inf), never a fit from another set.
+    rng = np.random.default_rng(5)
+    sets = [x for x in random_sets(rng, 40) if len(np.unique(x)) > 1]
+    reduced = _Reduced.of(sets)
+    config = MixtureConfig()
+    for group in reduced.groups(np.arange(len(sets))):
+        whole = _fit_group(group, config)
+        upto = rng.integers(1, config.max_components + 1, len(group.index)).astype(np.intp)
+        part = _fit_group(group, config, upto=upto)
+        assert len(part) == len(whole)
+        for k, (a, b) in enumerate(zip(whole, part, strict=True), start=1):
+            assert b.first == a.first
+            kept = upto[a.first :] >= k
+            np.testing.assert_array_equal(b.bic[kept], a.bic[kept])
+            for pa, pb in zip(a.params, b.params, strict=True):
+                np.testing.assert_array_equal(pb[kept], pa[kept])
+            assert np.all(np.isposinf(b.bic[~kept]))
+
+
+def test_a_refit_goes_cold_up_to_the_largest_n_within_refit_within_of_the_best() -> None:
+    # Hand-computed: set 0 cannot take N = 3 (its sweep starts at set 1); set 1's best
+    # is 50 at N = 1, and N = 3 is in (within 20 of it) or out by a hair.
+    assert _REFIT_WITHIN == 20.0
+    params = (np.ones((2, 1)), np.zeros((2, 1)), np.ones((2, 1)))
+
+    def sweeps(third: float) -> list[_Sweep]:
+        return [
+            _Sweep(0, params, np.ones(2, dtype=bool), np.array([100.0, 50.0])),
+            _Sweep(0, params, np.ones(2, dtype=bool), np.array([85.0, 60.0])),
+            _Sweep(1, params, np.ones(1, dtype=bool), np.array([third])),
+        ]
+
+    assert _contending(sweeps(70.0), 2).tolist() == [2, 3]
+    assert _contending(sweeps(70.5), 2).tolist() == [2, 2]
