@@ -367,15 +367,21 @@ def _fit_planned(  # noqa: PLR0913, PLR0917 - warm fits need the earlier fits an
     return [_better(a, b) for a, b in zip(cold, warm, strict=True)]
 
 
+def _scores(sweeps: Sequence[_Sweep], size: int) -> FloatArray:
+    """(S, N) each set's BIC with N = 1 .. len(sweeps); +inf where a set allows no such N."""
+    scores = np.full((size, len(sweeps)), np.inf)
+    for k, sweep in enumerate(sweeps, start=1):
+        scores[sweep.first :, k - 1] = sweep.bic
+    return scores
+
+
 def _contending(sweeps: Sequence[_Sweep], size: int) -> IntArray:
     """(S,) the largest N of each set whose BIC is within :data:`_REFIT_WITHIN` of its best.
 
     A refit looks for the optimum warm starts may have missed; an N far behind the
     set's best in its warm fit would need a cold fit that much better to matter.
     """
-    scores = np.full((size, len(sweeps)), np.inf)
-    for k, sweep in enumerate(sweeps, start=1):
-        scores[sweep.first :, k - 1] = sweep.bic
+    scores = _scores(sweeps, size)
     near = scores <= scores.min(axis=1, keepdims=True) + _REFIT_WITHIN
     largest: IntArray = (near.shape[1] - np.argmax(near[:, ::-1], axis=1)).astype(np.intp)
     return largest
@@ -393,10 +399,7 @@ def _polish(
     where it stopped, to :data:`_POLISH` times ``tol``; EM never lowers the likelihood,
     so neither its BIC nor the choice of N gets worse.
     """
-    scores = np.full((len(group.index), len(sweeps)), np.inf)
-    for k, sweep in enumerate(sweeps, start=1):
-        scores[sweep.first :, k - 1] = sweep.bic
-    picks = np.argmin(scores, axis=1)
+    picks = np.argmin(_scores(sweeps, len(group.index)), axis=1)
     tight = dataclasses.replace(config, tol=config.tol * _POLISH)
     polished = []
     for k, sweep in enumerate(sweeps, start=1):
