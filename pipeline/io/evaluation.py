@@ -63,8 +63,10 @@ def evaluation_schema() -> pa.Schema:
 def run_key(run: Mapping[str, Any]) -> str:
     """Return the key of an evaluation run: the SHA-256 of what its scores depend on.
 
-    That is the parameters and the inputs' digests, not their paths (a moved dataset
-    gives the same scores) nor the version of ttm-pipe.
+    That is the parameters, the inputs' digests and the code's (``code``; runs recorded
+    before it was have no such key, and keep the key they had), not the inputs' paths
+    (a moved dataset gives the same scores) nor the version of ttm-pipe, which commits
+    between two releases share.
 
     >>> doc = {
     ...     "parameters": {"seed": 0},
@@ -79,6 +81,8 @@ def run_key(run: Mapping[str, Any]) -> str:
         "dataset": run["dataset"]["sha256"],
         "truth": run["truth"]["sha256"],
     }
+    if "code" in run:  # an older run's key stays what it was
+        what["code"] = run["code"]
     text = json.dumps(what, sort_keys=True, allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()
 

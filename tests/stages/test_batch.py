@@ -19,6 +19,7 @@ from pipeline.io.constraints import read_constraints
 from pipeline.io.contracts import load_json_contract
 from pipeline.model.actions import Observation
 from pipeline.stages.batch import BatchOptions, batch, folder_names
+from pipeline.stages.batch import job as batch_job
 from pipeline.stages.extract import extract
 from pipeline.stages.fit import fit
 from pipeline.stages.infer import InferOptions, infer
@@ -124,6 +125,21 @@ def test_a_rerun_reuses_unchanged_tasks_and_redoes_a_changed_one(tmp_path: Path)
     assert [t.reused for t in batch([data], out, retuned, jobs=1, show_progress=False).tasks] == [
         False,
         False,
+    ]
+
+
+def test_a_rerun_by_other_code_reuses_no_task(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Another installation of the same version (another commit) records another digest.
+    data = _csv_dataset(tmp_path / "data", ["a/take_0", "a/take_1"])
+    out, options = tmp_path / "out", BatchOptions(group_by=r"^(?P<task>[^/]+)/")
+    assert [t.reused for t in batch([data], out, options, jobs=1, show_progress=False).tasks] == [
+        False
+    ]
+    monkeypatch.setattr(batch_job, "code_digest", lambda: "0" * 64)
+    assert [t.reused for t in batch([data], out, options, jobs=1, show_progress=False).tasks] == [
+        False
     ]
 
 

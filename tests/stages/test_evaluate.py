@@ -28,6 +28,7 @@ from conftest import error_line
 from typer.testing import Result
 
 from pipeline.errors import InputError, UsageError
+from pipeline.io.digest import sources_digest
 from pipeline.io.evaluation import read_evaluation_table, write_evaluation_table
 from pipeline.io.taskspec import read_task_spec
 from pipeline.io.truth import read_truth, write_truth
@@ -242,6 +243,29 @@ def test_a_changed_truth_is_another_evaluation(keypoints: Path, tmp_path: Path) 
     write_truth(replace(read_truth(truth), ambiguous=()), truth)
     with pytest.raises(UsageError, match=r"\(the truth has changed \(sha256\)\)"):
         evaluate(keypoints, truth, out, SMALL, jobs=1, show_progress=False)
+
+
+@pytest.mark.parametrize(
+    ("recorded", "said"),
+    [("0" * 64, "sha256 recorded"), (None, "sha256 not recorded (an older ttm-pipe)")],
+)
+def test_scenarios_of_other_code_are_not_resumed(
+    keypoints: Path, tmp_path: Path, recorded: str | None, said: str
+) -> None:
+    # The version does not tell two commits apart; the sources' digest does.
+    out = tmp_path / "ev"
+    run(keypoints, out, jobs=1)
+    run_file = out / "evaluation.json"
+    doc = json.loads(run_file.read_text())
+    assert doc["code"] == sources_digest(Path(evaluate_module.__file__).parents[2])
+    if recorded is None:
+        del doc["code"]
+    else:
+        doc["code"] = recorded
+    run_file.write_text(json.dumps(doc))
+    message = f"(ttm-pipe's code has changed since its scenarios ran ({said}))"
+    with pytest.raises(UsageError, match=re.escape(message)):
+        run(keypoints, out, jobs=1)
 
 
 def test_an_interrupted_run_keeps_whole_parts_and_resumes(

@@ -2,9 +2,10 @@
 
 A :class:`Job` is one task's work, run in a worker process or on a cluster
 (:func:`run_task`); its :class:`TaskOutcome` is what became of it, written last to the
-task's ``task.json`` with the task's :func:`task_fingerprint` (its observations and the
-parameters), so that a rerun reuses a task whose fingerprint is unchanged and whose
-outputs are all there (:func:`reusable`). A task that fails keeps its one-line error.
+task's ``task.json`` with the task's :func:`task_fingerprint` (its observations, the
+parameters and the code), so that a rerun reuses a task whose fingerprint is unchanged
+and whose outputs are all there (:func:`reusable`). A task that fails keeps its
+one-line error.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import pyarrow as pa
 
 from pipeline._version import __version__
 from pipeline.errors import InputError, PipelineError
+from pipeline.io.digest import code_digest
 from pipeline.io.jsonartefact import read_json_artefact, write_json_artefact
 from pipeline.stages.batch.options import BatchOptions
 from pipeline.stages.fit import fit
@@ -86,14 +88,19 @@ class TaskOutcome:
 
 
 def task_fingerprint(table: pa.Table, parameters: dict[str, Any]) -> str:
-    """SHA-256 of a task's observations (columns, not metadata) and the parameters."""
+    """SHA-256 of a task's observations (columns, not metadata), the parameters and the code.
+
+    The code is :func:`~pipeline.io.digest.code_digest`: a rerun after ttm-pipe changed
+    relearns every task, even where the version is the same.
+    """
     digest = hashlib.sha256()
     bare = pa.table(table.columns, names=table.column_names)
     sink = pa.BufferOutputStream()
     with pa.ipc.new_stream(sink, bare.schema) as writer:
         writer.write_table(bare)
     digest.update(sink.getvalue().to_pybytes())
-    text = json.dumps({"ttm_pipe": __version__, "parameters": parameters}, sort_keys=True)
+    what = {"ttm_pipe": __version__, "code": code_digest(), "parameters": parameters}
+    text = json.dumps(what, sort_keys=True)
     digest.update(text.encode("utf-8"))
     return digest.hexdigest()
 

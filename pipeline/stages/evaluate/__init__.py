@@ -37,6 +37,7 @@ import pyarrow as pa
 from pipeline._version import __version__
 from pipeline.defaults import DEFAULT_DEMOS
 from pipeline.errors import InfeasibleError, InputError, UsageError
+from pipeline.io.digest import code_digest
 from pipeline.io.evaluation import (
     RUN_FILE,
     TABLE_FILE,
@@ -255,6 +256,7 @@ def evaluate(  # noqa: PLR0913 - keyword-only execution settings
     methods = options.chosen_methods()
     run = {
         "ttm_pipe": __version__,
+        "code": code_digest(),
         "dataset": input_ref(dataset, output_dir / RUN_FILE),
         "truth": input_ref(truth_path, output_dir / RUN_FILE),
         "task": truth_model.task,
