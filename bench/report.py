@@ -329,10 +329,25 @@ def _g(figures: Figures) -> list[str]:
 
 
 def _floor(g: Figures) -> str:
-    return (
-        f"    floor: a process that imports typer, numpy and pyarrow and reads the table "
-        f"takes {_s(g['floor_s'])}, so no fit here could beat {_x(g['ceiling_ratio'])}"
-    )
+    lines = [
+        (
+            f"    floor: a process that imports typer, numpy and pyarrow and reads the table "
+            f"takes {_s(g['floor_s'])}, so no fit here could beat {_x(g['ceiling_ratio'])}"
+        )
+    ]
+    if "nothing_to_fit_s" in g:
+        lines.append(
+            f"    the first demonstration alone (the same sets, one value each: nothing to "
+            f"fit) takes {_s(g['nothing_to_fit_s'])}: a fitter that took no time, with the "
+            f"rest of fit as it is, would reach {_x(g['nothing_to_fit_ratio'])}"
+        )
+    if "compiled_fit_s" in g:
+        lines.append(
+            f"    the compiled kernels, once loaded, fit these sets in "
+            f"{_s(g['compiled_fit_s'])} in process: with the rest of fit, "
+            f"{_x(g['compiled_ratio'])}"
+        )
+    return "\n".join(lines)
 
 
 def _h(figures: Figures) -> list[str]:
@@ -382,6 +397,11 @@ def _targets(figures: Figures) -> list[str]:
          g["ratio"] >= FIT_X),
         *([("  the most any fit could reach (floor of (g))", _x(g["ceiling_ratio"]),
             f">= {FIT_X:g}x", g["ceiling_ratio"] >= FIT_X)] if "ceiling_ratio" in g else []),
+        *([("  a fitter taking no time, the rest of fit as it is", _x(g["nothing_to_fit_ratio"]),
+            f">= {FIT_X:g}x", g["nothing_to_fit_ratio"] >= FIT_X)]
+          if "nothing_to_fit_ratio" in g else []),
+        *([("  the compiled kernels, loaded, the rest of fit as it is", _x(g["compiled_ratio"]),
+            f">= {FIT_X:g}x", g["compiled_ratio"] >= FIT_X)] if "compiled_ratio" in g else []),
         (f"evaluate, {h['scenarios']} x {h['demos']}, -j {h['jobs']}", _s(h["seconds"]),
          f"<= {EVALUATION_S:g} s", h["seconds"] <= EVALUATION_S),
         ("  its tables against --cold", "same" if tables else "DIFFERENT",

@@ -201,20 +201,64 @@ pq.ParquetFile(sys.argv[1]).read()
 """
 
 
+def compiled_fit_s(table: Path) -> float | None:
+    """The APKM of ``table`` fitted in this process by the compiled kernels, once loaded (s).
+
+    What a fitter compiled at install could do within ``fit``: the best of two runs
+    after one that loads numba and the kernels (which a single ``fit`` would pay, and
+    which is why it fits in numpy). ``None`` without numba.
+    """
+    import time  # noqa: PLC0415 - only this section times code in process
+
+    from pipeline.io.keypoints import read_observations  # noqa: PLC0415
+    from pipeline.model.apkm import fit_apkm  # noqa: PLC0415
+    from pipeline.model.mixture import Mixture, MixtureConfig, kernel  # noqa: PLC0415
+    from pipeline.model.mixture.batched import fit_sweeps  # noqa: PLC0415
+    from pipeline.stages.fit import DEFAULT_IGNORE  # noqa: PLC0415
+    from pipeline.stages.observations import column_seconds, kept_columns  # noqa: PLC0415
+
+    if not kernel.available():
+        return None
+    kept = kept_columns(read_observations(table), DEFAULT_IGNORE)
+    demo, action = kept.demo.strings(), kept.action.strings()
+    start, end = column_seconds(kept.demo, kept.start_ns, kept.end_ns)
+
+    def compiled(sets: Sequence[np.ndarray], config: MixtureConfig) -> list[Mixture]:
+        return fit_sweeps(sets, config, compiled=True)[0]
+
+    times = []
+    for _ in range(3):
+        began = time.perf_counter()
+        fit_apkm(demo, action, start, end, fitter=compiled)
+        times.append(time.perf_counter() - began)
+    return min(times[1:])
+
+
 def bench_fit_whole(quick: bool) -> dict[str, Any]:
     """(g): ``ttm-pipe fit`` batched and ``--fitter sklearn``, whole process, one core.
 
-    Also the floor (:data:`FLOOR_READ`), taking turns with the batched fit.
+    Also, taking turns with the batched fit, the floor (:data:`FLOOR_READ`) and ``fit``
+    of the first demonstration alone: the same pairs and sets, one value each, nothing
+    to fit, so what the rest of ``fit`` costs; and the same sets fitted in process by the
+    compiled kernels (:func:`compiled_fit_s`). Each bounds the ratio any fitter reaches.
     """
-    table = FOLDER / "fit" / "keypoints.parquet"
+    table, single = FOLDER / "fit" / "keypoints.parquet", FOLDER / "fit" / "single.parquet"
     actions = first_demos(MOTOR_TABLE, FIT_DEMOS, table)
-    fit: list[str | Path | int] = [*ttm(), "fit", table, "--jobs", 1, "-o"]
-    batched, floor = [], []
+    first_demos(MOTOR_TABLE, 1, single)
+    fit: list[str | Path | int] = [*ttm(), "fit", "--jobs", 1, "-o"]
+    batched, floor, empty = [], [], []
+
+    def seconds(command: Sequence[str | Path | int]) -> float:
+        return float(run(command, env=ONE_THREAD)["seconds"])
+
     for _ in range(1 if quick else 3):
-        batched.append(run([*fit, FOLDER / "fit" / "batched.json"], env=ONE_THREAD)["seconds"])
-        floor.append(run([sys.executable, "-c", FLOOR_READ, table], env=ONE_THREAD)["seconds"])
-    sklearn = run([*fit, FOLDER / "fit" / "sklearn.json", "--fitter", "sklearn"], env=ONE_THREAD)
-    ours = statistics.median(batched)
+        batched.append(seconds([*fit, FOLDER / "fit" / "batched.json", table]))
+        floor.append(seconds([sys.executable, "-c", FLOOR_READ, table]))
+        empty.append(seconds([*fit, FOLDER / "fit" / "single.json", single]))
+    reference = [*fit, FOLDER / "fit" / "sklearn.json", table, "--fitter", "sklearn"]
+    sklearn = run(reference, env=ONE_THREAD)
+    ours, floor_s, empty_s = (statistics.median(t) for t in (batched, floor, empty))
+    kernels_s = compiled_fit_s(table)
     return {
         "demos": FIT_DEMOS,
         "actions": actions,
@@ -222,8 +266,18 @@ def bench_fit_whole(quick: bool) -> dict[str, Any]:
         "batched_runs_s": batched,
         "sklearn_s": sklearn["seconds"],
         "ratio": sklearn["seconds"] / ours,
-        "floor_s": statistics.median(floor),
-        "ceiling_ratio": sklearn["seconds"] / statistics.median(floor),
+        "floor_s": floor_s,
+        "ceiling_ratio": sklearn["seconds"] / floor_s,
+        "nothing_to_fit_s": empty_s,
+        "nothing_to_fit_ratio": sklearn["seconds"] / empty_s,
+        **(
+            {}
+            if kernels_s is None
+            else {
+                "compiled_fit_s": kernels_s,
+                "compiled_ratio": sklearn["seconds"] / (empty_s + kernels_s),
+            }
+        ),
     }
 
 
