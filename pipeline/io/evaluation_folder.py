@@ -7,9 +7,9 @@ every scenario is done, ``evaluation.parquet`` (:data:`TABLE_FILE`) and its repo
 (:mod:`pipeline.io.evaluation` has the files' formats).
 
 A run into a folder (:func:`open_run`) starts it, resumes it when its
-``evaluation.json`` records the same inputs and code (by SHA-256) and parameters, or refuses it,
-saying what differs; with ``restart`` it discards the earlier scenarios first. A
-resumed run reuses the scenarios whose parts are whole and of its run
+``evaluation.json`` records the same inputs and code (by SHA-256) and parameters, or
+refuses it, saying what differs; with ``restart`` it discards the earlier scenarios
+first. A resumed run reuses the scenarios whose parts are whole and of its run
 (:func:`finished_parts`). :func:`read_evaluation_folder` reads a finished folder.
 """
 
@@ -72,9 +72,10 @@ def _differences(found: dict[str, Any], wanted: dict[str, Any]) -> list[str]:
         for kind in ("dataset", "truth")
         if found[kind]["sha256"] != wanted[kind]["sha256"]
     ]
-    if found.get("code") != wanted.get("code"):
-        recorded = "recorded" if "code" in found else "not recorded (an older ttm-pipe)"
-        changes.append(f"ttm-pipe's code has changed since its scenarios ran (sha256 {recorded})")
+    if "code" not in found:
+        changes.append("ttm-pipe's code is not recorded there (an older ttm-pipe)")
+    elif found["code"] != wanted["code"]:
+        changes.append("ttm-pipe's code has changed (sha256 of its sources)")
     old, new = found["parameters"], wanted["parameters"]
     # Over the keys of both: an option recorded only when set differs by its absence.
     changes += [
@@ -119,7 +120,9 @@ def open_run(
             raise UsageError(msg) from err
         if changes := _differences(found, run):
             listed = "; ".join(changes)
-            msg = f"{output_dir} holds an evaluation of other inputs or parameters ({listed})"
+            msg = (
+                f"{output_dir} holds an evaluation of other inputs, parameters or code ({listed})"
+            )
             msg = f"{msg}: {advice}"
             raise UsageError(msg)
         return

@@ -223,7 +223,7 @@ def test_other_parameters_into_the_same_folder_are_refused_until_restart(
     args = ("evaluate", keypoints, "--truth", TRUTH, "-o", out, "--scenarios", "3", "--demos", "8")
     line = error_line(cli(*args, "-j", "1", "--seed", "1"))
     assert line == (
-        f"error: {out} holds an evaluation of other inputs or parameters "
+        f"error: {out} holds an evaluation of other inputs, parameters or code "
         "(seed: 0 there, 1 now): choose another output folder, or pass --restart to "
         "start this one over"
     )
@@ -247,7 +247,10 @@ def test_a_changed_truth_is_another_evaluation(keypoints: Path, tmp_path: Path) 
 
 @pytest.mark.parametrize(
     ("recorded", "said"),
-    [("0" * 64, "sha256 recorded"), (None, "sha256 not recorded (an older ttm-pipe)")],
+    [
+        ("0" * 64, "ttm-pipe's code has changed (sha256 of its sources)"),
+        (None, "ttm-pipe's code is not recorded there (an older ttm-pipe)"),
+    ],
 )
 def test_scenarios_of_other_code_are_not_resumed(
     keypoints: Path, tmp_path: Path, recorded: str | None, said: str
@@ -263,7 +266,7 @@ def test_scenarios_of_other_code_are_not_resumed(
     else:
         doc["code"] = recorded
     run_file.write_text(json.dumps(doc))
-    message = f"(ttm-pipe's code has changed since its scenarios ran ({said}))"
+    message = f"holds an evaluation of other inputs, parameters or code ({said}): "
     with pytest.raises(UsageError, match=re.escape(message)):
         run(keypoints, out, jobs=1)
 
