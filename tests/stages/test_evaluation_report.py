@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 import json
+import math
 import re
 import shutil
 import struct
@@ -29,7 +30,13 @@ from pipeline.io.digest import sha256_of
 from pipeline.io.evaluation_folder import EvaluationRun, read_evaluation_folder
 from pipeline.stages.evaluate import EvaluateOptions, evaluate
 from pipeline.stages.evaluation_report import evaluation_report
-from pipeline.stages.evaluation_report.summary import NoiseLevel, noise_level, noise_sweep
+from pipeline.stages.evaluation_report.summary import (
+    NoiseLevel,
+    noise_level,
+    noise_sweep,
+    sign_test,
+)
+from pipeline.stages.evaluation_report.summary import steps_behind as steps_behind_of
 
 Cli = Callable[..., Result]
 
@@ -115,18 +122,41 @@ def expected_sweep(folders: dict[float, Path]) -> pd.DataFrame:
                     "correct_share": 100 * group["correct_scenario"].sum() / len(group),
                     "behind_recall": steps_behind(table, str(method), "recall", "mean"),
                     "behind_correct": steps_behind(table, str(method), "correct_scenario", "sum"),
+                    "significantly_behind_recall": steps_behind(
+                        table, str(method), "recall", "mean", significantly=True
+                    ),
+                    "significantly_behind_correct": steps_behind(
+                        table, str(method), "correct_scenario", "sum", significantly=True
+                    ),
                 }
             )
     return pd.DataFrame(rows)
 
 
-def steps_behind(table: pd.DataFrame, method: str, column: str, how: str) -> int:
-    """Steps at which ``method``'s mean recall (or correct count) is below the other's."""
+def steps_behind(
+    table: pd.DataFrame, method: str, column: str, how: str, *, significantly: bool = False
+) -> int:
+    """Steps at which ``method``'s mean recall (or correct count) is below the other's.
+
+    ``significantly``: and the scenarios in which it is below outnumber those in which
+    it is above so that a fair coin gives as many or more below with chance < 0.05
+    (the one-sided sign test, by the binomial sum).
+    """
     behind = 0
     for _, step in table.groupby("step"):
         values = step.groupby("method")[column].agg(how)
         others = values.drop(method)
-        behind += bool(len(others)) and bool(values[method] < others.max() - 1e-12)
+        if not len(others) or not values[method] < others.max() - 1e-12:
+            continue
+        if significantly:
+            mine = step[step["method"] == method].set_index("scenario")[column]
+            theirs = step[step["method"] == others.idxmax()].set_index("scenario")[column]
+            below, above = int((mine < theirs).sum()), int((mine > theirs).sum())
+            n = below + above
+            p = sum(math.comb(n, k) for k in range(below, n + 1)) / 2**n
+            behind += p < 0.05
+        else:
+            behind += 1
     return behind
 
 
@@ -361,7 +391,10 @@ def test_two_noise_levels_of_a_task_give_a_noise_sweep(
             f'<td class="num">{r["precision_mean"]:.3f} ± {r["precision_std"]:.3f}</td>',
             f'<td class="num">{r["recall_mean"]:.3f} ± {r["recall_std"]:.3f}</td>',
             f'<td class="num">{r["correct_share"]:.1f}</td>',
-            f"<td>{r['behind_recall']} / {r['behind_correct']}</td>",
+            (
+                f"<td>{r['behind_recall']} / {r['behind_correct']} "
+                f"({r['significantly_behind_recall']} / {r['significantly_behind_correct']})</td>"
+            ),
         ]
         assert f"<tr>{''.join(cells)}</tr>" in page
 
@@ -432,3 +465,37 @@ def test_a_boundary_sigma_that_is_no_number_is_an_input_error(tmp_path: Path) ->
         InputError, match=r"parameters/noise/boundary: .* '0.05' is not of type 'number'"
     ):
         noise_level(run)
+
+
+def test_a_step_is_significantly_behind_only_when_the_scenarios_say_so() -> None:
+    # 10 scenarios, two methods, three steps. Step 1: "a" below in one scenario only
+    # (p = 1/2). Step 2: below in 6, above in none (p = 1/64). Step 3: below in 6 and
+    # above in 1: behind in the mean, p = (7 + 1)/128 = 0.0625, not below 0.05.
+    rows = []
+    below = {1: {0}, 2: set(range(6)), 3: set(range(6))}
+    above = {1: set(), 2: set(), 3: {9}}
+    for step in (1, 2, 3):
+        for scenario in range(10):
+            a = 0.9 if scenario in below[step] else 1.0
+            a = 1.0 if scenario in above[step] else a
+            b = 0.9 if scenario in above[step] else 1.0
+            for method, recall in (("a", a), ("b", b)):
+                rows.append(
+                    {
+                        "scenario": scenario,
+                        "step": step,
+                        "method": method,
+                        "recall": recall,
+                        "correct_scenario": recall == 1.0,
+                    }
+                )
+    got = steps_behind_of(pd.DataFrame(rows)).set_index("method")
+    assert got.loc["a"].to_dict() == {
+        "behind_recall": 3,
+        "behind_correct": 3,
+        "significantly_behind_recall": 1,
+        "significantly_behind_correct": 1,
+    }
+    assert list(got.loc["b"]) == [0, 0, 0, 0]
+    assert sign_test(6, 0) == pytest.approx(1 / 64)
+    assert sign_test(6, 1) == pytest.approx(8 / 128)

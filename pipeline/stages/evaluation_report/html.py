@@ -89,7 +89,10 @@ def noise_html(sweep: pd.DataFrame, name: str, png: bytes) -> str:
             f"{num(r['precision_mean'])} ± {num(r['precision_std'])}",
             f"{num(r['recall_mean'])} ± {num(r['recall_std'])}",
             f"{r['correct_share']:.1f}",
-            f"{r['behind_recall']} / {r['behind_correct']}",
+            (
+                f"{r['behind_recall']} / {r['behind_correct']} "
+                f"({r['significantly_behind_recall']} / {r['significantly_behind_correct']})"
+            ),
         )
         for r in sweep.to_dict("records")
     ]
@@ -102,14 +105,17 @@ def noise_html(sweep: pd.DataFrame, name: str, png: bytes) -> str:
         "precision (mean ± std)",
         "recall (mean ± std)",
         "correct scenarios (%)",
-        "steps behind in recall / correct scenarios",
+        "steps behind in recall / correct scenarios (significantly)",
     )
     note = (
         "<p>Each evaluation of a task evaluated at two or more boundary sigmas (its "
         "truth's <code>parameters.noise.boundary</code>; 0 for a truth that records no "
         "noise), after its last demonstration (std: over the scenarios, ddof 0). "
         "Evaluations whose truth is not found, or has changed since (sha256), have no "
-        "noise level and are left out.</p>"
+        "noise level and are left out. Steps behind: at how many of all the steps the "
+        "method's mean recall, or its number of correct scenarios, is below the other "
+        "method's; significantly: of those, at how many a paired sign test over the "
+        "scenarios gives p &lt; 0.05 (each step on its own).</p>"
     )
     section = figures_html([(name, caption, png)], "Noise sweep")
     return section + note + table(head, rows)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Final
+from typing import Final, cast
 
 import pandas as pd
 
@@ -26,12 +26,15 @@ from pipeline.plots.evaluation import curve_statistics
 __all__ = [
     "NOISE_COLUMNS",
     "SCORE_COLUMNS",
+    "SIGNIFICANCE",
     "SUMMARY_COLUMNS",
     "SUMMARY_STEPS",
     "NoiseLevel",
     "final_figures",
     "noise_level",
     "noise_sweep",
+    "sign_test",
+    "steps_behind",
     "summary_steps",
 ]
 
@@ -64,8 +67,13 @@ NOISE_COLUMNS: Final = (
     "correct_share",
     "behind_recall",
     "behind_correct",
+    "significantly_behind_recall",
+    "significantly_behind_correct",
 )
 """The columns of ``noise_sweep.csv``."""
+
+SIGNIFICANCE: Final = 0.05
+"""The level of the paired sign test that tells a step behind significantly."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,25 +154,84 @@ def noise_level(run: EvaluationRun) -> NoiseLevel | None:
     return NoiseLevel(truth.task, truth.boundary_noise)
 
 
+def sign_test(worse: int, better: int) -> float:
+    """One-sided p-value that a method is worse, from paired scenarios: the sign test.
+
+    ``worse`` and ``better`` count the scenarios in which it scored below and above the
+    other method (ties tell nothing and are left out). For correct scenarios this is
+    McNemar's exact test.
+
+    >>> sign_test(1, 0), sign_test(5, 0), round(sign_test(6, 1), 4), sign_test(0, 0)
+    (0.5, 0.03125, 0.0625, 1.0)
+    """
+    if worse + better == 0:
+        return 1.0
+    from scipy.stats import binomtest  # noqa: PLC0415 - scipy.stats' import is slow
+
+    return float(binomtest(worse, worse + better, 0.5, alternative="greater").pvalue)
+
+
+def steps_behind(scores: pd.DataFrame) -> pd.DataFrame:
+    """Per method: at how many steps it is behind another method, and how significantly.
+
+    A method is behind at a step when its mean recall, or its number of correct
+    scenarios, is below the best other method's (``behind_recall``, ``behind_correct``);
+    significantly so when, over the scenarios paired by their number, the sign test
+    (:func:`sign_test`) against that method gives p below :data:`SIGNIFICANCE`
+    (``significantly_behind_recall``, ``significantly_behind_correct``). Each step is
+    tested on its own: with many steps, a few would come out significant by chance
+    alone.
+
+    >>> t = pd.DataFrame(
+    ...     {
+    ...         "scenario": [0, 1, 0, 1] * 2,
+    ...         "step": [1, 1, 1, 1, 2, 2, 2, 2],
+    ...         "method": ["a", "a", "b", "b"] * 2,
+    ...         "recall": [0.5, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+    ...         "correct_scenario": [True, True, True, True, False, True, True, True],
+    ...     }
+    ... )
+    >>> steps_behind(t).set_index("method").loc["a"].tolist()  # 2 scenarios: never significant
+    [1, 1, 0, 0]
+    """
+    columns = {"recall": "recall", "correct": "correct_scenario"}
+    paired = scores.pivot_table(
+        index=["step", "scenario"], columns="method", values=list(columns.values())
+    )
+    methods = sorted(set(scores["method"]))
+    counts = {m: dict.fromkeys(_BEHIND_COLUMNS, 0) for m in methods}
+    for _, step in paired.groupby(level="step"):
+        for kind, column in columns.items():
+            values = cast("pd.DataFrame", step[column])  # scenarios x methods
+            # Mean recall, or correct scenarios (the mean is their share, as comparable).
+            means: pd.Series[float] = values.mean()
+            for method in methods:
+                others = means.drop(method)
+                if others.empty or not means[method] < others.max() - 1e-12:
+                    continue
+                counts[method][f"behind_{kind}"] += 1
+                difference = values[method] - values[others.idxmax()]
+                p = sign_test(int((difference < 0).sum()), int((difference > 0).sum()))
+                counts[method][f"significantly_behind_{kind}"] += p < SIGNIFICANCE
+    return pd.DataFrame([{"method": m, **counts[m]} for m in methods])
+
+
+_BEHIND_COLUMNS: Final = (
+    "behind_recall",
+    "behind_correct",
+    "significantly_behind_recall",
+    "significantly_behind_correct",
+)
+
+
 def _last_step(scores: pd.DataFrame) -> pd.DataFrame:
     """Per method, the figures of the last step (:func:`curve_statistics`).
 
-    With the steps, over all steps, at which the method is behind another one: in mean
-    recall, and in correct scenarios (``behind_recall``, ``behind_correct``).
+    With the steps, over all steps, at which the method is behind another one, and
+    significantly so (:func:`steps_behind`).
     """
     stats = curve_statistics(scores[scores["step"] == scores["step"].max()])
-    per_step = scores.groupby(["step", "method"])[["recall", "correct_scenario"]].agg(
-        {"recall": "mean", "correct_scenario": "sum"}
-    )
-    best = per_step.groupby("step").transform("max")
-    behind = pd.DataFrame(
-        {
-            "behind_recall": per_step["recall"] < best["recall"] - 1e-12,
-            "behind_correct": per_step["correct_scenario"] < best["correct_scenario"],
-        }
-    )
-    counts = behind.groupby("method").sum().astype(int).reset_index()
-    stats = stats.merge(counts, on="method", how="left")
+    stats = stats.merge(steps_behind(scores), on="method", how="left")
     return stats.assign(correct_share=100.0 * stats["correct"] / stats["scenarios"])
 
 
@@ -178,7 +245,9 @@ def noise_sweep(runs: Sequence[EvaluationRun]) -> pd.DataFrame:
     scenarios, ddof 0, as :func:`~pipeline.plots.evaluation.curve_statistics`) and
     correct_share (percent of the scenarios that are correct learning scenarios), and
     behind_recall and behind_correct: at how many of all the steps the method's mean
-    recall, or its number of correct scenarios, is below another method's. Empty when
+    recall, or its number of correct scenarios, is below another method's, and
+    significantly_behind_recall and significantly_behind_correct: at how many of those
+    significantly (:func:`steps_behind`). Empty when
     no task has two sigmas; one evaluation reads no truth.
 
     Raises:
