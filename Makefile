@@ -261,6 +261,7 @@ $(EVALUATION)/noisy/report.html: $(NOISY_EVALUATIONS)
 	mkdir -p sample_logs/figures
 	cp $(@D)/noise_sweep.png sample_logs/figures/noise_sweep.png
 	cp $(@D)/noise_sweep.csv sample_logs/figures/noise_sweep.csv
+	cp $(@D)/comparison.csv sample_logs/figures/noise_comparison.csv
 
 evaluate-noisy: $(EVALUATION)/noisy/report.html
 
@@ -272,6 +273,7 @@ $(EVALUATION)/report.html: $(EVALUATION)/motor_disassembly/evaluation.parquet \
 	$(foreach d,motor_disassembly muesli,cp $(EVALUATION)/learning_curve_$(d).png \
 		sample_logs/figures/evaluation_$(d).png &&) true
 	cp $(EVALUATION)/summary.csv sample_logs/figures/evaluation_summary.csv
+	cp $(EVALUATION)/comparison.csv sample_logs/figures/evaluation_comparison.csv
 
 # The pictures the README shows, from the bundled benchmarks.
 figures: $(foreach b,$(BENCHMARKS),build/$(b)/keypoints.parquet) sweep \

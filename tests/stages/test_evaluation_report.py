@@ -187,7 +187,7 @@ def expected_rows(folder: Path) -> pd.DataFrame:
 
 def test_evaluate_leaves_the_report_and_every_figure(evaluation: Path) -> None:
     names = {p.name for p in evaluation.iterdir()}
-    assert {"report.html", "summary.csv", *FIGURES} <= names
+    assert {"report.html", "summary.csv", "comparison.csv", *FIGURES} <= names
     for name in FIGURES:
         data = (evaluation / name).read_bytes()
         assert data.startswith(b"\x89PNG" if name.endswith(".png") else b"<?xml")
@@ -240,7 +240,7 @@ def test_the_same_evaluation_gives_the_same_bytes(evaluation: Path, tmp_path: Pa
     for out in (tmp_path / "a", tmp_path / "b"):
         result = evaluation_report([evaluation], out)
         assert sorted(p.name for p in out.iterdir()) == sorted(
-            ["report.html", "summary.csv", *FIGURES]
+            ["report.html", "summary.csv", "comparison.csv", *FIGURES]
         )
         assert [p.name for p in result.figures] == [*FIGURES[2:], *FIGURES[:2]]
     for path in (tmp_path / "a").iterdir():
@@ -355,6 +355,7 @@ def test_two_noise_levels_of_a_task_give_a_noise_sweep(
         [
             "report.html",
             "summary.csv",
+            "comparison.csv",
             *NOISE_FILES,
             "correct_scenarios.png",
             "correct_scenarios.svg",
@@ -485,6 +486,7 @@ def test_a_step_is_significantly_behind_only_when_the_scenarios_say_so() -> None
                         "scenario": scenario,
                         "step": step,
                         "method": method,
+                        "precision": 1.0,
                         "recall": recall,
                         "correct_scenario": recall == 1.0,
                     }
@@ -499,3 +501,60 @@ def test_a_step_is_significantly_behind_only_when_the_scenarios_say_so() -> None
     assert list(got.loc["b"]) == [0, 0, 0, 0]
     assert sign_test(6, 0) == pytest.approx(1 / 64)
     assert sign_test(6, 1) == pytest.approx(8 / 128)
+
+
+def test_the_methods_are_compared_step_by_step(
+    evaluation: Path, other: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "both"
+    result = evaluation_report([evaluation, other], out)
+    assert result.comparison == out / "comparison.csv"
+    expected = []
+    for name, folder in (("ev", evaluation), ("other", other)):
+        table = pd.read_parquet(folder / "evaluation.parquet")
+        steps = table["step"].nunique()
+        for measure, column, how in (
+            ("precision", "precision", "mean"),
+            ("recall", "recall", "mean"),
+            ("correct", "correct_scenario", "sum"),
+        ):
+            # apkm behind symbolic, and symbolic behind apkm: apkm ahead.
+            behind, ahead = (steps_behind(table, m, column, how) for m in ("apkm", "symbolic"))
+            significantly = [
+                steps_behind(table, m, column, how, significantly=True)
+                for m in ("symbolic", "apkm")
+            ]
+            expected.append(
+                {
+                    "dataset": name,
+                    "measure": measure,
+                    "method": "apkm",
+                    "other": "symbolic",
+                    "steps": steps,
+                    "ahead": ahead,
+                    "level": steps - ahead - behind,
+                    "behind": behind,
+                    "significantly_ahead": significantly[0],
+                    "significantly_behind": significantly[1],
+                }
+            )
+    assert pd.read_csv(out / "comparison.csv").to_dict("records") == expected
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert "<h2>Methods compared, step by step</h2>" in page
+    for r in expected:
+        cells = [
+            f"<td>{r['dataset']}</td><td>{r['measure']}</td><td>apkm against symbolic</td>",
+            f'<td class="num">{r["steps"]}</td>',
+            f"<td>{r['ahead']} ({r['significantly_ahead']})</td>",
+            f'<td class="num">{r["level"]}</td>',
+            f"<td>{r['behind']} ({r['significantly_behind']})</td>",
+        ]
+        assert f"<tr>{''.join(cells)}</tr>" in page
+
+
+def test_one_method_alone_is_compared_with_nothing(keypoints: Path, tmp_path: Path) -> None:
+    out = tmp_path / "alone"
+    options = EvaluateOptions(scenarios=2, demos=3, methods=("apkm",))
+    evaluate(keypoints, TRUTH, out, options, jobs=1, show_progress=False)
+    assert not (out / "comparison.csv").exists()
+    assert "Methods compared" not in (out / "report.html").read_text(encoding="utf-8")

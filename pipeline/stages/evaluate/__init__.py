@@ -60,7 +60,12 @@ from pipeline.model.evaluation.learning import (
 from pipeline.model.evaluation.scoring import closure_of
 from pipeline.model.evaluation.truth import Truth
 from pipeline.stages.evaluate.options import EvaluateOptions
-from pipeline.stages.evaluation_report import REPORT_FILE, SUMMARY_FILE, evaluation_report
+from pipeline.stages.evaluation_report import (
+    COMPARISON_FILE,
+    REPORT_FILE,
+    SUMMARY_FILE,
+    evaluation_report,
+)
 from pipeline.stages.observations import (
     check_fit_limits,
     learning_observations,
@@ -263,7 +268,9 @@ def evaluate(  # noqa: PLR0913 - keyword-only execution settings
         "demonstrations": available,
         "parameters": options.parameters(demos),
     }
-    open_run(output_dir, run, restart=restart, derived=(REPORT_FILE, SUMMARY_FILE))
+    open_run(
+        output_dir, run, restart=restart, derived=(REPORT_FILE, SUMMARY_FILE, COMPARISON_FILE)
+    )
 
     parts = finished_parts(output_dir, run, options.scenarios, demos * len(methods))
     reused = len(parts)

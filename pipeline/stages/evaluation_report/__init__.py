@@ -12,13 +12,18 @@ writes into an output folder:
   (:func:`~pipeline.plots.evaluation.correct_scenarios_figure`);
 - ``summary.csv``: the final figures
   (:func:`~pipeline.stages.evaluation_report.summary.final_figures`) of every dataset;
+- ``comparison.csv``: for every dataset evaluated with both methods, the one against the
+  other at every step, and where significantly
+  (:func:`~pipeline.stages.evaluation_report.summary.method_comparison`); none when no
+  dataset has two methods;
 - a noise sweep, when evaluations of one task were made at two or more annotation-noise
   levels (:func:`~pipeline.stages.evaluation_report.summary.noise_sweep`): ``noise_sweep.csv``,
   each evaluation's last step against its truth's boundary sigma, and
   ``noise_sweep.png`` and ``.svg``
   (:func:`~pipeline.plots.evaluation.noise_sweep_figure`); none of them otherwise;
 - ``report.html``, last: one self-contained page with each run's inputs and parameters,
-  the figures as PNG data URIs, the table of final figures and that of the noise sweep.
+  the figures as PNG data URIs, the tables of final figures, of the methods compared and
+  of the noise sweep.
 
 A dataset is named by the truth's task that ``evaluation.json`` records, else by its
 folder; datasets of the same name (the noise levels of one task among them) are told
@@ -46,8 +51,19 @@ from pipeline.plots.evaluation import (
     learning_curve_figure,
     noise_sweep_figure,
 )
-from pipeline.stages.evaluation_report.html import final_html, inputs_html, noise_html
-from pipeline.stages.evaluation_report.summary import SUMMARY_COLUMNS, final_figures, noise_sweep
+from pipeline.stages.evaluation_report.html import (
+    comparison_html,
+    final_html,
+    inputs_html,
+    noise_html,
+)
+from pipeline.stages.evaluation_report.summary import (
+    COMPARISON_COLUMNS,
+    SUMMARY_COLUMNS,
+    final_figures,
+    method_comparison,
+    noise_sweep,
+)
 from pipeline.stages.htmlreport import (
     figures_html,
     page,
@@ -57,6 +73,7 @@ from pipeline.stages.htmlreport import (
 )
 
 __all__ = [
+    "COMPARISON_FILE",
     "NOISE_SWEEP_FILE",
     "REPORT_FILE",
     "SUMMARY_FILE",
@@ -65,6 +82,7 @@ __all__ = [
 ]
 
 SUMMARY_FILE: Final = "summary.csv"
+COMPARISON_FILE: Final = "comparison.csv"
 REPORT_FILE: Final = "report.html"
 NOISE_SWEEP_FILE: Final = "noise_sweep.csv"
 _NOISE_SWEEP_STEM: Final = "noise_sweep"
@@ -84,6 +102,10 @@ class EvaluationReportResult:
         noise_sweep: ``noise_sweep.csv``; ``None`` when no task has two noise levels.
         sweep: Its rows (:func:`~pipeline.stages.evaluation_report.summary.noise_sweep`);
             ``None`` with it.
+        comparison: ``comparison.csv``; ``None`` when no dataset has two methods.
+        compared: Its rows
+            (:func:`~pipeline.stages.evaluation_report.summary.method_comparison`, with
+            ``dataset``); ``None`` with it.
     """
 
     html: Path
@@ -93,6 +115,8 @@ class EvaluationReportResult:
     final: pd.DataFrame
     noise_sweep: Path | None = None
     sweep: pd.DataFrame | None = None
+    comparison: Path | None = None
+    compared: pd.DataFrame | None = None
 
 
 def _names(runs: Sequence[EvaluationRun]) -> list[str]:
@@ -115,7 +139,8 @@ def _names(runs: Sequence[EvaluationRun]) -> list[str]:
 def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationReportResult:
     """Write the figures, ``summary.csv`` and ``report.html`` of evaluations.
 
-    With evaluations of a task at two or more noise levels, also ``noise_sweep.csv``,
+    With a dataset evaluated with both methods, also ``comparison.csv``; with
+    evaluations of a task at two or more noise levels, ``noise_sweep.csv``,
     ``noise_sweep.png`` and ``noise_sweep.svg``
     (:func:`~pipeline.stages.evaluation_report.summary.noise_sweep`).
 
@@ -151,6 +176,10 @@ def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationRepor
         [final_figures(scores).assign(dataset=name) for name, scores in tables.items()],
         ignore_index=True,
     )[list(SUMMARY_COLUMNS)]
+    compared = pd.concat(
+        [method_comparison(scores).assign(dataset=name) for name, scores in tables.items()],
+        ignore_index=True,
+    )[list(COMPARISON_COLUMNS)]
     sweep = noise_sweep(read)
     noise: tuple[bytes, bytes] | None = None  # PNG, SVG
     if len(sweep):
@@ -169,6 +198,11 @@ def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationRepor
     summary = output_dir / SUMMARY_FILE
     with atomic_output(summary) as tmp:
         final.to_csv(tmp, index=False, float_format="%.6f", lineterminator="\n")
+    comparison = None
+    if len(compared):
+        comparison = output_dir / COMPARISON_FILE
+        with atomic_output(comparison) as tmp:
+            compared.to_csv(tmp, index=False, lineterminator="\n")
     sweep_file = None
     if noise is not None:
         sweep_file = output_dir / NOISE_SWEEP_FILE
@@ -181,6 +215,7 @@ def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationRepor
         *(inputs_html(name, run) for name, run in zip(names, read, strict=True)),
         figures_html([(f"{s}.png", c, png) for s, c, png, _ in pictures], "Figures"),
         final_html(final),
+        *([comparison_html(compared)] if comparison is not None else []),
         *([noise_html(sweep, f"{_NOISE_SWEEP_STEM}.png", noise[0])] if noise is not None else []),
     ]
     html = output_dir / REPORT_FILE
@@ -194,4 +229,6 @@ def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationRepor
         final=final,
         noise_sweep=sweep_file,
         sweep=sweep if sweep_file is not None else None,
+        comparison=comparison,
+        compared=compared if comparison is not None else None,
     )

@@ -1,4 +1,4 @@
-"""The evaluation report's HTML sections: the runs' inputs, the final figures, the noise sweep."""
+"""The evaluation report's HTML sections: inputs, final figures, methods compared, noise sweep."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pipeline.io.evaluation_folder import EvaluationRun
 from pipeline.io.inputs import locate_recorded
 from pipeline.stages.htmlreport import escape, figures_html, flat, num, table
 
-__all__ = ["final_html", "inputs_html", "noise_html"]
+__all__ = ["comparison_html", "final_html", "inputs_html", "noise_html"]
 
 
 def inputs_html(name: str, run: EvaluationRun) -> str:
@@ -70,6 +70,38 @@ def final_html(final: pd.DataFrame) -> str:
         "by composition.</p>"
     )
     return "<h2>Final figures</h2>" + note + table(head, rows)
+
+
+def comparison_html(comparison: pd.DataFrame) -> str:
+    """The section of the methods compared step by step: the rows of ``comparison.csv``."""
+    rows = [
+        (
+            r["dataset"],
+            r["measure"],
+            f"{r['method']} against {r['other']}",
+            str(r["steps"]),
+            f"{r['ahead']} ({r['significantly_ahead']})",
+            str(r["level"]),
+            f"{r['behind']} ({r['significantly_behind']})",
+        )
+        for r in comparison.to_dict("records")
+    ]
+    head = (
+        "dataset",
+        "measure",
+        "methods",
+        "steps",
+        "ahead (significantly)",
+        "level",
+        "behind (significantly)",
+    )
+    note = (
+        "<p>At how many steps the first method's mean over the scenarios (for correct "
+        "scenarios, their share) is above the other's, level with it or below; "
+        "significantly: a paired sign test over the scenarios gives p &lt; 0.05, each "
+        "step tested on its own, so that over many steps a few may be so by chance.</p>"
+    )
+    return "<h2>Methods compared, step by step</h2>" + note + table(head, rows)
 
 
 def noise_html(sweep: pd.DataFrame, name: str, png: bytes) -> str:

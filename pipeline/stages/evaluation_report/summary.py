@@ -24,6 +24,7 @@ from pipeline.io.truth import read_truth
 from pipeline.plots.evaluation import curve_statistics
 
 __all__ = [
+    "COMPARISON_COLUMNS",
     "NOISE_COLUMNS",
     "SCORE_COLUMNS",
     "SIGNIFICANCE",
@@ -31,6 +32,7 @@ __all__ = [
     "SUMMARY_STEPS",
     "NoiseLevel",
     "final_figures",
+    "method_comparison",
     "noise_level",
     "noise_sweep",
     "sign_test",
@@ -171,49 +173,22 @@ def sign_test(worse: int, better: int) -> float:
     return float(binomtest(worse, worse + better, 0.5, alternative="greater").pvalue)
 
 
-def steps_behind(scores: pd.DataFrame) -> pd.DataFrame:
-    """Per method: at how many steps it is behind another method, and how significantly.
+COMPARISON_COLUMNS: Final = (
+    "dataset",
+    "measure",
+    "method",
+    "other",
+    "steps",
+    "ahead",
+    "level",
+    "behind",
+    "significantly_ahead",
+    "significantly_behind",
+)
+"""The columns of ``comparison.csv``: one method against the other, step by step."""
 
-    A method is behind at a step when its mean recall, or its number of correct
-    scenarios, is below the best other method's (``behind_recall``, ``behind_correct``);
-    significantly so when, over the scenarios paired by their number, the sign test
-    (:func:`sign_test`) against that method gives p below :data:`SIGNIFICANCE`
-    (``significantly_behind_recall``, ``significantly_behind_correct``). Each step is
-    tested on its own: with many steps, a few would come out significant by chance
-    alone.
-
-    >>> t = pd.DataFrame(
-    ...     {
-    ...         "scenario": [0, 1, 0, 1] * 2,
-    ...         "step": [1, 1, 1, 1, 2, 2, 2, 2],
-    ...         "method": ["a", "a", "b", "b"] * 2,
-    ...         "recall": [0.5, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
-    ...         "correct_scenario": [True, True, True, True, False, True, True, True],
-    ...     }
-    ... )
-    >>> steps_behind(t).set_index("method").loc["a"].tolist()  # 2 scenarios: never significant
-    [1, 1, 0, 0]
-    """
-    columns = {"recall": "recall", "correct": "correct_scenario"}
-    paired = scores.pivot_table(
-        index=["step", "scenario"], columns="method", values=list(columns.values())
-    )
-    methods = sorted(set(scores["method"]))
-    counts = {m: dict.fromkeys(_BEHIND_COLUMNS, 0) for m in methods}
-    for _, step in paired.groupby(level="step"):
-        for kind, column in columns.items():
-            values = cast("pd.DataFrame", step[column])  # scenarios x methods
-            # Mean recall, or correct scenarios (the mean is their share, as comparable).
-            means: pd.Series[float] = values.mean()
-            for method in methods:
-                others = means.drop(method)
-                if others.empty or not means[method] < others.max() - 1e-12:
-                    continue
-                counts[method][f"behind_{kind}"] += 1
-                difference = values[method] - values[others.idxmax()]
-                p = sign_test(int((difference < 0).sum()), int((difference > 0).sum()))
-                counts[method][f"significantly_behind_{kind}"] += p < SIGNIFICANCE
-    return pd.DataFrame([{"method": m, **counts[m]} for m in methods])
+_MEASURES: Final = {"precision": "precision", "recall": "recall", "correct": "correct_scenario"}
+"""Each measure compared, and its column of the score table."""
 
 
 _BEHIND_COLUMNS: Final = (
@@ -222,6 +197,98 @@ _BEHIND_COLUMNS: Final = (
     "significantly_behind_recall",
     "significantly_behind_correct",
 )
+
+
+def method_comparison(scores: pd.DataFrame) -> pd.DataFrame:
+    """The first of the two methods evaluated against the second, at every step.
+
+    Per measure (precision, recall, correct scenarios): at how many steps the method's
+    mean over the scenarios (for correct scenarios, their share) is above the other's,
+    level with it (within 1e-12) or below it (``ahead``, ``level``, ``behind``); and at
+    how many of the steps ahead or behind significantly so, by the paired sign test
+    over the scenarios (:func:`sign_test`, p below :data:`SIGNIFICANCE`). Each step is
+    tested on its own: with many steps, a few would come out significant by chance
+    alone. Columns :data:`COMPARISON_COLUMNS` but ``dataset``; no rows unless exactly
+    two methods were evaluated.
+
+    >>> t = pd.DataFrame(
+    ...     {
+    ...         "scenario": [0, 1, 0, 1] * 2,
+    ...         "step": [1, 1, 1, 1, 2, 2, 2, 2],
+    ...         "method": ["a", "a", "b", "b"] * 2,
+    ...         "precision": [1.0] * 8,
+    ...         "recall": [0.5, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+    ...         "correct_scenario": [True, True, True, True, False, True, True, True],
+    ...     }
+    ... )
+    >>> c = method_comparison(t)
+    >>> c[["measure", "ahead", "level", "behind", "significantly_behind"]].values.tolist()
+    [['precision', 0, 2, 0, 0], ['recall', 0, 1, 1, 0], ['correct', 0, 1, 1, 0]]
+    """
+    methods = sorted(set(scores["method"]))
+    columns = list(COMPARISON_COLUMNS[1:])
+    if len(methods) != 2:  # noqa: PLR2004 - one method against the other
+        return pd.DataFrame(columns=columns)
+    first, second = methods
+    paired = scores.pivot_table(
+        index=["step", "scenario"], columns="method", values=list(_MEASURES.values())
+    )
+    steps = paired.groupby(level="step")
+    rows = []
+    for measure, column in _MEASURES.items():
+        counts = dict.fromkeys(columns[4:], 0)
+        for _, step in steps:
+            values = cast("pd.DataFrame", step[column])  # scenarios x methods
+            mine, theirs = values[first].mean(), values[second].mean()
+            if abs(mine - theirs) <= 1e-12:  # noqa: PLR2004 - rounding, not a difference
+                counts["level"] += 1
+                continue
+            worse = int((values[first] < values[second]).sum())
+            better = int((values[first] > values[second]).sum())
+            side = "ahead" if mine > theirs else "behind"
+            counts[side] += 1
+            p = sign_test(better, worse) if side == "ahead" else sign_test(worse, better)
+            counts[f"significantly_{side}"] += p < SIGNIFICANCE
+        rows.append(
+            {"measure": measure, "method": first, "other": second, "steps": len(steps), **counts}
+        )
+    return pd.DataFrame(rows, columns=columns)
+
+
+def steps_behind(scores: pd.DataFrame) -> pd.DataFrame:
+    """Per method: at how many steps it is behind the other in recall and correct scenarios.
+
+    Read off :func:`method_comparison` (``behind_recall``, ``behind_correct``, and
+    ``significantly_behind_recall``, ``significantly_behind_correct``); zeros for a
+    method evaluated alone.
+
+    >>> t = pd.DataFrame(
+    ...     {
+    ...         "scenario": [0, 1, 0, 1] * 2,
+    ...         "step": [1, 1, 1, 1, 2, 2, 2, 2],
+    ...         "method": ["a", "a", "b", "b"] * 2,
+    ...         "precision": [1.0] * 8,
+    ...         "recall": [0.5, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+    ...         "correct_scenario": [True, True, True, True, False, True, True, True],
+    ...     }
+    ... )
+    >>> steps_behind(t).set_index("method").loc["a"].tolist()  # 2 scenarios: never significant
+    [1, 1, 0, 0]
+    """
+    compared = {r["measure"]: r for r in method_comparison(scores).to_dict("records")}
+    rows = []
+    for method in sorted(set(scores["method"])):
+        row: dict[str, object] = {"method": method}
+        for kind in ("recall", "correct"):
+            behind = significantly = 0
+            if (r := compared.get(kind)) is not None:
+                mine = r["method"] == method  # the comparison's side, or the other's
+                behind = int(r["behind"] if mine else r["ahead"])
+                significant = r["significantly_behind"] if mine else r["significantly_ahead"]
+                significantly = int(significant)
+            row[f"behind_{kind}"], row[f"significantly_behind_{kind}"] = behind, significantly
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["method", *_BEHIND_COLUMNS])
 
 
 def _last_step(scores: pd.DataFrame) -> pd.DataFrame:
