@@ -176,11 +176,12 @@ def evaluation_report(runs: Sequence[Path], output_dir: Path) -> EvaluationRepor
         [final_figures(scores).assign(dataset=name) for name, scores in tables.items()],
         ignore_index=True,
     )[list(SUMMARY_COLUMNS)]
+    comparisons = [method_comparison(scores) for scores in tables.values()]
     compared = pd.concat(
-        [method_comparison(scores).assign(dataset=name) for name, scores in tables.items()],
+        [c.assign(dataset=name) for name, c in zip(names, comparisons, strict=True)],
         ignore_index=True,
     )[list(COMPARISON_COLUMNS)]
-    sweep = noise_sweep(read)
+    sweep = noise_sweep(read, comparisons)
     noise: tuple[bytes, bytes] | None = None  # PNG, SVG
     if len(sweep):
         figure = noise_sweep_figure(sweep)

@@ -255,10 +255,11 @@ def method_comparison(scores: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=columns)
 
 
-def steps_behind(scores: pd.DataFrame) -> pd.DataFrame:
+def steps_behind(scores: pd.DataFrame, compared: pd.DataFrame | None = None) -> pd.DataFrame:
     """Per method: at how many steps it is behind the other in recall and correct scenarios.
 
-    Read off :func:`method_comparison` (``behind_recall``, ``behind_correct``, and
+    Read off ``compared``, the :func:`method_comparison` of ``scores`` (computed when
+    not given) (``behind_recall``, ``behind_correct``, and
     ``significantly_behind_recall``, ``significantly_behind_correct``); zeros for a
     method evaluated alone.
 
@@ -275,13 +276,15 @@ def steps_behind(scores: pd.DataFrame) -> pd.DataFrame:
     >>> steps_behind(t).set_index("method").loc["a"].tolist()  # 2 scenarios: never significant
     [1, 1, 0, 0]
     """
-    compared = {r["measure"]: r for r in method_comparison(scores).to_dict("records")}
+    if compared is None:
+        compared = method_comparison(scores)
+    measures = {r["measure"]: r for r in compared.to_dict("records")}
     rows = []
     for method in sorted(set(scores["method"])):
         row: dict[str, object] = {"method": method}
         for kind in ("recall", "correct"):
             behind = significantly = 0
-            if (r := compared.get(kind)) is not None:
+            if (r := measures.get(kind)) is not None:
                 mine = r["method"] == method  # the comparison's side, or the other's
                 behind = int(r["behind"] if mine else r["ahead"])
                 significant = r["significantly_behind"] if mine else r["significantly_ahead"]
@@ -291,18 +294,20 @@ def steps_behind(scores: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["method", *_BEHIND_COLUMNS])
 
 
-def _last_step(scores: pd.DataFrame) -> pd.DataFrame:
+def _last_step(scores: pd.DataFrame, compared: pd.DataFrame | None) -> pd.DataFrame:
     """Per method, the figures of the last step (:func:`curve_statistics`).
 
     With the steps, over all steps, at which the method is behind another one, and
-    significantly so (:func:`steps_behind`).
+    significantly so (:func:`steps_behind`, from ``compared`` when given).
     """
     stats = curve_statistics(scores[scores["step"] == scores["step"].max()])
-    stats = stats.merge(steps_behind(scores), on="method", how="left")
+    stats = stats.merge(steps_behind(scores, compared), on="method", how="left")
     return stats.assign(correct_share=100.0 * stats["correct"] / stats["scenarios"])
 
 
-def noise_sweep(runs: Sequence[EvaluationRun]) -> pd.DataFrame:
+def noise_sweep(
+    runs: Sequence[EvaluationRun], comparisons: Sequence[pd.DataFrame] | None = None
+) -> pd.DataFrame:
     """The noise sweeps of the tasks evaluated at two or more boundary sigmas.
 
     One row per such evaluation (:func:`noise_level`) and method, at the evaluation's
@@ -314,8 +319,9 @@ def noise_sweep(runs: Sequence[EvaluationRun]) -> pd.DataFrame:
     behind_recall and behind_correct: at how many of all the steps the method's mean
     recall, or its number of correct scenarios, is below another method's, and
     significantly_behind_recall and significantly_behind_correct: at how many of those
-    significantly (:func:`steps_behind`). Empty when
-    no task has two sigmas; one evaluation reads no truth.
+    significantly (:func:`steps_behind`; ``comparisons``, each run's
+    :func:`method_comparison` in order, spares computing them again). Empty when no task
+    has two sigmas; one evaluation reads no truth.
 
     Raises:
         InputError: As :func:`noise_level`.
@@ -330,7 +336,9 @@ def noise_sweep(runs: Sequence[EvaluationRun]) -> pd.DataFrame:
         key=lambda item: (item[0], item[1]),
     )
     parts = [
-        _last_step(runs[i].table).assign(task=task, boundary=boundary)
+        _last_step(runs[i].table, None if comparisons is None else comparisons[i]).assign(
+            task=task, boundary=boundary
+        )
         for task, boundary, i in swept
         if len(sigmas[task]) > 1
     ]
