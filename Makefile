@@ -166,15 +166,19 @@ manifest: $(STAMP)
 	$(IDENTICAL) check --manifest build/artefacts.sha256.new --since $(SINCE)
 	mv build/artefacts.sha256.new $(MANIFEST)
 
+# One test process per core (pytest-xdist), each test file whole in one of them, so that
+# a module's fixtures are built once: the whole suite in 6 min 12 s on 2 cores where one
+# process took 9 min 20 s (the same slow machine, load below 1, commit 5ac8e93).
+# `pytest tests/...` alone still runs in one process.
+PYTEST := $(BIN)/python -m pytest -q -n auto --dist loadfile
+
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(PYTEST)
 
 # The inner loop: the suite less the tests marked slow, fuzz, faults and cluster
-# (pyproject.toml, [tool.pytest.ini_options] markers): 1,254 of the 1,339 tests in 4 min
-# 34 s on 2 cores at a load average of 4.4 to 4.7 from other jobs, where the whole suite
-# (`make test`) took 16 min 4 s at a load of 2.8 to 6.7 (commit 912b771).
+# (pyproject.toml, [tool.pytest.ini_options] markers).
 check: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow and not fuzz and not faults and not cluster"
+	$(PYTEST) -m "not slow and not fuzz and not faults and not cluster"
 
 lint: $(STAMP)
 	$(BIN)/ruff check pipeline tests sample_logs bench fuzz tools
