@@ -332,3 +332,15 @@ def bench_evaluation(quick: bool) -> dict[str, Any]:
         "cold_correct_at_last_step": _last_correct(cold_dir / table, cold_scenarios),
         "bar": TABLE_BAR,
     }
+
+
+if __name__ == "__main__":
+    # One section alone: ``python bench/whole.py startup`` (f), ``fit`` (g) or
+    # ``evaluation`` (h); add ``quick`` for the short run of each.
+    _SECTIONS = {"startup": bench_startup, "fit": bench_fit_whole, "evaluation": bench_evaluation}
+    _chosen = [a for a in sys.argv[1:] if a in _SECTIONS]
+    if len(_chosen) != 1:
+        sys.stderr.write(f"usage: python bench/whole.py {'|'.join(_SECTIONS)} [quick]\n")
+        sys.exit(2)
+    _figures = _SECTIONS[_chosen[0]]("quick" in sys.argv[1:])
+    sys.stdout.write(json.dumps({"load_average": os.getloadavg(), **_figures}, indent=1) + "\n")

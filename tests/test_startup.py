@@ -139,3 +139,20 @@ def test_the_package_names_resolve_on_first_use() -> None:
     assert set(pipeline.__all__) <= set(dir(pipeline))
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         _ = pipeline.nothing
+
+
+def test_the_commands_annotations_are_objects_not_strings() -> None:
+    """typer reads every command's signature on every run: strings would be compiled each time.
+
+    See :mod:`pipeline.cli` (no ``from __future__ import annotations`` there).
+    """
+    import inspect  # noqa: PLC0415 - only this test inspects signatures
+
+    from pipeline.cli import app  # noqa: PLC0415
+
+    commands = [info.callback for info in app.registered_commands if info.callback]
+    assert len(commands) >= 10  # every command of ttm-pipe
+    for callback in commands:
+        annotations = inspect.get_annotations(inspect.unwrap(callback))
+        strings = [name for name, value in annotations.items() if isinstance(value, str)]
+        assert not strings, (callback.__qualname__, strings)

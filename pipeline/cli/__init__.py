@@ -11,9 +11,14 @@ standard library and :mod:`pipeline.defaults`: each command imports its stage (a
 with it numpy, pandas, scikit-learn) when it runs, after its inputs are found to exist,
 and ``--help``, ``--version`` or a missing file cost a fraction of a second
 (``tests/test_startup.py``).
-"""
 
-from __future__ import annotations
+Unlike the rest of the package, the modules here do not use ``from __future__ import
+annotations``: typer reads the signature of every command on every run, even for
+``--version``, and string annotations would be compiled and evaluated anew each time
+(230 of them: ``--version`` took a fifth longer); evaluated as the module runs from its
+bytecode, they cost a fraction of that. Names imported only for type checking are
+quoted.
+"""
 
 from pipeline.cli.common import app
 

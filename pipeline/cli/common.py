@@ -7,8 +7,6 @@ here once. Like every module of the CLI, this one imports only typer, the standa
 library and :mod:`pipeline.defaults` (``tests/test_startup.py``).
 """
 
-from __future__ import annotations
-
 import contextlib
 import functools
 from collections.abc import Callable, Iterator
@@ -49,14 +47,14 @@ class _Group(TyperGroup):
         self,
         info_name: str | None,
         args: list[str],
-        parent: Context | None = None,
+        parent: "Context | None" = None,
         **extra: Any,  # noqa: ANN401 - click's own signature
-    ) -> Context:
+    ) -> "Context":
         """Parse the command line, ``--debug`` moved to the front; errors as one line."""
         with _one_line_usage_errors():
             return super().make_context(info_name, _debug_first(args), parent, **extra)
 
-    def invoke(self, ctx: Context) -> Any:  # noqa: ANN401 - click's own signature
+    def invoke(self, ctx: "Context") -> Any:  # noqa: ANN401 - click's own signature
         """Run the command; the errors in parsing its own options as one line."""
         with _one_line_usage_errors():
             return super().invoke(ctx)

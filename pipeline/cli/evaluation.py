@@ -3,8 +3,6 @@
 Each parses its options and calls its stage, imported when the command runs.
 """
 
-from __future__ import annotations
-
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, cast
 
@@ -219,7 +217,7 @@ def evaluate_command(
         raise typer.Exit(INTERRUPTED) from None
 
 
-def _say_evaluation(prefix: str, result: EvaluateResult, *, all_demos: bool) -> None:
+def _say_evaluation(prefix: str, result: "EvaluateResult", *, all_demos: bool) -> None:
     """The status lines of one evaluation: what ran, the final figures, the report."""
     if all_demos and result.demos < DEFAULT_DEMOS:
         _say(

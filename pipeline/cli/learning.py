@@ -3,8 +3,6 @@
 Each parses its options and calls its stage, imported when the command runs.
 """
 
-from __future__ import annotations
-
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -141,7 +139,7 @@ def fit_command(
         _say_repeats(result.repeats, learned=occurrences)
 
 
-def _say_repeats(found: tuple[Repeat, ...], *, learned: bool) -> None:
+def _say_repeats(found: "tuple[Repeat, ...]", *, learned: bool) -> None:
     """One line on the actions that repeat within a demonstration, and what fit did."""
     more = ", ..." if len(found) > 3 else ""  # noqa: PLR2004 - a short list
     if learned:

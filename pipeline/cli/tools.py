@@ -3,8 +3,6 @@
 Each parses its options and calls its stage, imported when the command runs.
 """
 
-from __future__ import annotations
-
 from pathlib import Path
 from typing import Annotated
 

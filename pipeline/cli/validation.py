@@ -3,8 +3,6 @@
 It parses its options and calls its stage, imported when the command runs.
 """
 
-from __future__ import annotations
-
 from pathlib import Path
 from typing import Annotated
 
