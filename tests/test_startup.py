@@ -8,6 +8,7 @@ this test process has long imported them all.
 
 from __future__ import annotations
 
+import inspect
 import json
 import subprocess
 import sys
@@ -16,6 +17,7 @@ from pathlib import Path
 import pytest
 from conftest import pouring_demo
 
+from pipeline.cli import app
 from pipeline.io.writers import write_csv
 from pipeline.stages.extract import extract
 
@@ -146,10 +148,6 @@ def test_the_commands_annotations_are_objects_not_strings() -> None:
 
     See :mod:`pipeline.cli` (no ``from __future__ import annotations`` there).
     """
-    import inspect  # noqa: PLC0415 - only this test inspects signatures
-
-    from pipeline.cli import app  # noqa: PLC0415
-
     commands = [info.callback for info in app.registered_commands if info.callback]
     assert len(commands) >= 10  # every command of ttm-pipe
     for callback in commands:
